@@ -1,0 +1,48 @@
+//! Fixed-step classical Runge–Kutta (RK4), generic over the lane type.
+
+use nalgebra::SVector;
+
+use crate::lane::Lane;
+
+/// Roll state (α, α') of one lane of samples.
+pub type State<L> = SVector<L, 2>;
+
+/// One classical RK4 step of size `h` for x' = f(stage, x).
+///
+/// `f` receives the stage index (0: t, 1 and 2: t + h/2, 3: t + h) so that the caller can
+/// supply time-dependent inputs without recomputing them. Global error is O(h⁴).
+#[inline(always)]
+pub fn rk4_step<L: Lane, const N: usize>(
+    x: &SVector<L, N>,
+    h: L,
+    mut f: impl FnMut(usize, &SVector<L, N>) -> SVector<L, N>,
+) -> SVector<L, N> {
+    let half = h * L::splat(0.5);
+    let k1 = f(0, x);
+    let k2 = f(1, &(x + k1 * half));
+    let k3 = f(2, &(x + k2 * half));
+    let k4 = f(3, &(x + k3 * h));
+    let two = L::splat(2.0);
+    x + (k1 + k2 * two + k3 * two + k4) * (h / L::splat(6.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn decay_error(h: f64) -> f64 {
+        // x' = −x from x = 1 over t ∈ [0, 2]: exact e^{−2}.
+        let steps = (2.0 / h).round() as usize;
+        let mut x = SVector::<f64, 1>::new(1.0);
+        for _ in 0..steps {
+            x = rk4_step(&x, h, |_, y| -y);
+        }
+        (x[0] - (-2.0f64).exp()).abs()
+    }
+
+    #[test]
+    fn rk4_error_on_exponential_decay_shrinks_16x_when_h_halves() {
+        let ratio = decay_error(0.1) / decay_error(0.05);
+        assert!((14.0..=18.0).contains(&ratio), "ratio {ratio}");
+    }
+}

@@ -1,0 +1,49 @@
+//! # rollcore
+//!
+//! Physics and numerics of an active ship-roll stabilizer driven by four unbalanced
+//! rotating masses, for high-rate Monte Carlo robustness studies.
+//!
+//! - [`EscapePlant`]: the nondimensional roll equation (14), Thompson's escape equation.
+//! - [`RegularWave`]: the wave moment F sin(Ω t + φ0), with a ramp-in.
+//! - [`Gains`] and [`paper_law`]: the controller (15), whose ideal closed loop is (16).
+//! - [`UnbalancedMassActuator`]: torque T = 2 m A B ω² (13) with saturation (18)–(20).
+//! - [`rk4_step`]: fixed-step RK4, generic over the [`Lane`] type (scalar or SIMD).
+//! - [`simulate_batch`]: the kernel, giving each sample its [`SampleMetrics`].
+//! - [`Trajectory`]: one recorded run, for plots.
+//! - [`study`]: grids of cells × Monte Carlo samples, with counter-based random draws.
+//!
+//! The crate performs no file or terminal I/O.
+//!
+//! ```
+//! use rollcore::{SampleParams, SimSettings, simulate_batch, F64x4};
+//! let p = SampleParams::paper_case(1.0, 15.0, 0.5);
+//! let sim = SimSettings::new(1e-3, 20.0);
+//! let m = &simulate_batch::<F64x4>(&sim, &[p])[0];
+//! assert!(m.settled && !m.capsized);
+//! ```
+#![deny(missing_docs)]
+
+pub mod actuator;
+pub mod controller;
+pub mod error;
+pub mod integrate;
+pub mod lane;
+pub mod metrics;
+pub mod plant;
+pub mod rng;
+pub mod simulate;
+pub mod trajectory;
+pub mod wave;
+
+pub use actuator::{ActuatorResponse, UnbalancedMassActuator, saturate};
+pub use controller::{ControlMode, Gains, paper_law};
+pub use error::ParamError;
+pub use integrate::{State, rk4_step};
+pub use lane::{F64x4, Lane};
+pub use metrics::{SampleMetrics, SettlingBand};
+pub use plant::{EscapePlant, InitialState};
+pub use simulate::{
+    NoObserver, Observer, PointLanes, SampleParams, SimSettings, simulate_batch, simulate_observed,
+};
+pub use trajectory::{Trajectory, simulate_recorded};
+pub use wave::RegularWave;

@@ -1,0 +1,257 @@
+//! Online per-sample metrics in O(1) memory: settling, capsize, peaks, saturation.
+
+use serde::{Deserialize, Serialize};
+use simba::simd::SimdBool;
+
+use crate::error::{ParamError, check_above};
+use crate::lane::Lane;
+
+/// The band |α| ≤ b that counts as settled.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum SettlingBand {
+    /// A fixed band b.
+    Absolute(f64),
+    /// A band b = fraction × √(α0² + α'0²), relative to the initial deviation.
+    Relative(f64),
+}
+
+impl Default for SettlingBand {
+    fn default() -> Self {
+        Self::Absolute(0.01)
+    }
+}
+
+impl SettlingBand {
+    /// Checks the band (or fraction) is positive and finite.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        match *self {
+            Self::Absolute(b) => check_above("settling.band", b, 0.0, false),
+            Self::Relative(f) => check_above("settling.relative", f, 0.0, false),
+        }
+    }
+
+    /// The absolute band for a sample starting at (α0, α'0).
+    pub fn for_initial(&self, alpha0: f64, rate0: f64) -> f64 {
+        match *self {
+            Self::Absolute(b) => b,
+            Self::Relative(f) => f * (alpha0 * alpha0 + rate0 * rate0).sqrt(),
+        }
+    }
+}
+
+/// Everything measured on one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SampleMetrics {
+    /// α passed the capsize threshold.
+    pub capsized: bool,
+    /// When α crossed the threshold (linear interpolation within the step).
+    pub capsize_time: Option<f64>,
+    /// The state left the finite range (|α| or |α'| > 1e100 or NaN) without capsizing:
+    /// the numerics failed (a step far too coarse, or negative damping).
+    pub diverged: bool,
+    /// |α| ≤ band from the settling time to the end of the run, and no capsize.
+    pub settled: bool,
+    /// Last entry into the band (interpolated); `None` when not settled.
+    pub settling_time: Option<f64>,
+    /// Largest |α| on the sample points.
+    pub peak_abs_alpha: f64,
+    /// Root mean square of α on the sample points up to the end (or the capsize).
+    pub rms_alpha: f64,
+    /// Fraction of the run during which the actuator's command was saturated.
+    pub saturated_fraction: f64,
+    /// Number of separate saturated intervals.
+    pub saturation_episodes: u32,
+    /// Largest rotor speed ω reached (rad/s).
+    pub peak_omega: f64,
+    /// Control effort ∫ u² dt of the delivered torque (RK4 quadrature).
+    pub control_effort: f64,
+    /// Simulated time of this sample (the duration, or the time of the stop).
+    pub run_time: f64,
+    /// α at the end of the run (the last finite state if it stopped).
+    pub final_alpha: f64,
+    /// α' at the end of the run.
+    pub final_rate: f64,
+}
+
+/// Lane `i` of a mask.
+fn bit<M: SimdBool>(m: M, i: usize) -> bool {
+    (m.bitmask() >> i) & 1 == 1
+}
+
+#[inline(always)]
+fn ones<L: Lane>(m: L::SimdBool) -> L {
+    L::splat(1.0).select(m, L::splat(0.0))
+}
+
+/// Lane-wise accumulators behind [`SampleMetrics`]. Lanes that stopped keep their values.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MetricsLanes<L: Lane> {
+    band: L,
+    inside: L::SimdBool,
+    crossed: L::SimdBool,
+    cross_n: L,
+    cross_prev: L,
+    cross_now: L,
+    prev_abs: L,
+    peak_abs: L,
+    sum_sq: L,
+    points: L,
+    sat_steps: L,
+    episodes: L,
+    sat_prev: L::SimdBool,
+    peak_u: L,
+    effort: L,
+    pub(crate) stopped: L::SimdBool,
+    capsized: L::SimdBool,
+    stop_n: L,
+    stop_prev: L,
+    stop_now: L,
+}
+
+impl<L: Lane> MetricsLanes<L> {
+    /// Starts the accumulators at sample point 0 with roll angle `alpha0`.
+    pub(crate) fn new(band: L, alpha0: L) -> Self {
+        let a = alpha0.simd_abs();
+        let f = L::splat(0.0).simd_gt(L::splat(1.0));
+        Self {
+            band,
+            inside: a.simd_le(band),
+            crossed: f,
+            cross_n: L::splat(0.0),
+            cross_prev: L::splat(0.0),
+            cross_now: L::splat(0.0),
+            prev_abs: a,
+            peak_abs: a,
+            sum_sq: alpha0 * alpha0,
+            points: L::splat(1.0),
+            sat_steps: L::splat(0.0),
+            episodes: L::splat(0.0),
+            sat_prev: f,
+            peak_u: L::splat(0.0),
+            effort: L::splat(0.0),
+            stopped: f,
+            capsized: f,
+            stop_n: L::splat(0.0),
+            stop_prev: L::splat(0.0),
+            stop_now: L::splat(0.0),
+        }
+    }
+
+    /// Records the actuator during step `n` (lanes `live`): saturation of the command at
+    /// the step's start, |u| there, and the step's ∫u² dt.
+    #[inline(always)]
+    pub(crate) fn actuation(
+        &mut self,
+        live: L::SimdBool,
+        saturated: L::SimdBool,
+        abs_u: L,
+        effort: L,
+    ) {
+        let sat = saturated & live;
+        self.sat_steps += ones::<L>(sat);
+        self.episodes += ones::<L>(sat & !self.sat_prev);
+        // Stopped lanes never become live again, so their flag no longer matters.
+        self.sat_prev = sat;
+        self.peak_u = self.peak_u.simd_max(abs_u.select(live, L::splat(0.0)));
+        self.effort += effort.select(live, L::splat(0.0));
+    }
+
+    /// Records sample point n + 1 (lanes `live`) with roll angle `alpha`.
+    #[inline(always)]
+    pub(crate) fn point(&mut self, n: L, live: L::SimdBool, alpha: L) {
+        let a = alpha.simd_abs();
+        let inside = a.simd_le(self.band);
+        let entering = inside & !self.inside & live;
+        self.cross_n = n.select(entering, self.cross_n);
+        self.cross_prev = self.prev_abs.select(entering, self.cross_prev);
+        self.cross_now = a.select(entering, self.cross_now);
+        self.crossed = self.crossed | entering;
+        self.inside = inside;
+        self.prev_abs = a.select(live, self.prev_abs);
+        self.peak_abs = self.peak_abs.simd_max(a.select(live, L::splat(0.0)));
+        self.sum_sq += (alpha * alpha).select(live, L::splat(0.0));
+        self.points += ones::<L>(live);
+    }
+
+    /// Marks lanes `stopping` as stopped in step `n`, from α = `prev` to α = `now`.
+    #[inline(always)]
+    pub(crate) fn stop(
+        &mut self,
+        n: L,
+        stopping: L::SimdBool,
+        capsized: L::SimdBool,
+        prev: L,
+        now: L,
+    ) {
+        self.stopped = self.stopped | stopping;
+        self.capsized = self.capsized | (capsized & stopping);
+        self.stop_n = n.select(stopping, self.stop_n);
+        self.stop_prev = prev.select(stopping, self.stop_prev);
+        self.stop_now = now.select(stopping, self.stop_now);
+    }
+
+    /// Extracts the metrics of lane `i` after `steps` steps of size `h`.
+    pub(crate) fn finish(
+        &self,
+        i: usize,
+        h: f64,
+        steps: u64,
+        threshold: f64,
+        omega_of: impl Fn(f64) -> f64,
+        final_state: (f64, f64),
+    ) -> SampleMetrics {
+        let stopped = bit(self.stopped, i);
+        let capsized = bit(self.capsized, i);
+        let stop_n = self.stop_n.extract(i);
+        let steps_run = if stopped { stop_n + 1.0 } else { steps as f64 };
+        let capsize_time = capsized.then(|| {
+            let (prev, now) = (self.stop_prev.extract(i), self.stop_now.extract(i));
+            let frac = if now.is_finite() && now > prev {
+                ((threshold - prev) / (now - prev)).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            (stop_n + frac) * h
+        });
+        let run_time = if stopped {
+            capsize_time.unwrap_or(steps_run * h)
+        } else {
+            steps as f64 * h
+        };
+        let settled = !stopped && bit(self.inside, i);
+        let settling_time = settled.then(|| {
+            if bit(self.crossed, i) {
+                let (prev, now, b) = (
+                    self.cross_prev.extract(i),
+                    self.cross_now.extract(i),
+                    self.band.extract(i),
+                );
+                let frac = if prev > now {
+                    ((prev - b) / (prev - now)).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                (self.cross_n.extract(i) + frac) * h
+            } else {
+                0.0
+            }
+        });
+        SampleMetrics {
+            capsized,
+            capsize_time,
+            diverged: stopped && !capsized,
+            settled,
+            settling_time,
+            peak_abs_alpha: self.peak_abs.extract(i),
+            rms_alpha: (self.sum_sq.extract(i) / self.points.extract(i)).sqrt(),
+            saturated_fraction: self.sat_steps.extract(i) / steps_run,
+            saturation_episodes: self.episodes.extract(i) as u32,
+            peak_omega: omega_of(self.peak_u.extract(i)),
+            control_effort: self.effort.extract(i),
+            run_time,
+            final_alpha: final_state.0,
+            final_rate: final_state.1,
+        }
+    }
+}

@@ -1,0 +1,367 @@
+//! The simulation kernel: plant (14), wave, controller (15), actuator (18)–(20), RK4 and
+//! metrics for a batch of samples advanced together on SIMD lanes.
+
+use serde::{Deserialize, Serialize};
+use simba::simd::SimdBool;
+
+use crate::actuator::{UnbalancedMassActuator, saturate};
+use crate::controller::{ControlMode, Gains, paper_law};
+use crate::error::{ParamError, check_above, check_within};
+use crate::integrate::{State, rk4_step};
+use crate::lane::Lane;
+use crate::metrics::{MetricsLanes, SampleMetrics, SettlingBand};
+use crate::plant::{EscapePlant, InitialState};
+use crate::wave::{ANCHOR_STEPS, RampLanes, RegularWave, WaveRotor};
+
+/// |α| or |α'| beyond this (or NaN) stops a sample as diverged: α² stays finite.
+pub const DIVERGENCE_LIMIT: f64 = 1e100;
+
+/// Settings shared by every sample of a study.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimSettings {
+    /// RK4 step.
+    pub dt: f64,
+    /// Simulated time per sample, a whole multiple of dt.
+    pub duration: f64,
+    /// Band that counts as settled.
+    #[serde(default)]
+    pub settling: SettlingBand,
+    /// α beyond which the ship capsizes (≥ 1, the angle of vanishing stability).
+    #[serde(default = "default_threshold")]
+    pub capsize_threshold: f64,
+    /// Continuous or sampled (zero-order hold) control.
+    #[serde(default)]
+    pub control: ControlMode,
+}
+
+fn default_threshold() -> f64 {
+    1.0
+}
+
+impl SimSettings {
+    /// Settings with the given step and duration and every default.
+    pub fn new(dt: f64, duration: f64) -> Self {
+        Self {
+            dt,
+            duration,
+            settling: SettlingBand::default(),
+            capsize_threshold: 1.0,
+            control: ControlMode::Continuous,
+        }
+    }
+
+    /// Checks the settings and returns the number of steps.
+    pub fn validate(&self) -> Result<u64, ParamError> {
+        check_above("dt", self.dt, 0.0, false)?;
+        check_above("duration", self.duration, self.dt, false)?;
+        let steps = (self.duration / self.dt).round();
+        if ((steps * self.dt - self.duration) / self.duration).abs() > 1e-9 {
+            return Err(ParamError::NotMultipleOfStep {
+                name: "duration".into(),
+                value: self.duration,
+                dt: self.dt,
+            });
+        }
+        if steps > 1e12 {
+            return Err(ParamError::range(
+                "duration",
+                self.duration,
+                "at most 1e12 steps of dt",
+            ));
+        }
+        self.settling.validate()?;
+        check_within("capsize_threshold", self.capsize_threshold, 1.0, 1.0e6)?;
+        self.control.hold_steps(self.dt)?;
+        Ok(steps as u64)
+    }
+
+    /// Number of RK4 steps per sample (assumes valid settings).
+    pub fn steps(&self) -> u64 {
+        (self.duration / self.dt).round() as u64
+    }
+}
+
+/// Every parameter of one sample, fully resolved.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SampleParams {
+    /// The roll plant (14).
+    pub plant: EscapePlant,
+    /// The true wave.
+    pub wave: RegularWave,
+    /// The controller's estimate (F̂, Ω̂, φ̂) of the wave (equal to `wave` when exact).
+    pub estimate: RegularWave,
+    /// Gains of the controller (15).
+    pub gains: Gains,
+    /// The actuator (18)–(20).
+    pub actuator: UnbalancedMassActuator,
+    /// Initial state.
+    pub initial: InitialState,
+}
+
+impl SampleParams {
+    /// One of the paper's cases: damping β, wave (F, Ω), m = 15 kg, |A| = 3 m, B = 1 m, with
+    /// our choices for what the paper leaves open: k1 = 2, k2 = 3 (ζ ≈ 0.6–0.9), α(0) = 0.3,
+    /// α'(0) = 0, ω_max = 10 rad/s (torque up to 9000 plant units: never saturated here).
+    pub fn paper_case(beta: f64, omega: f64, amplitude: f64) -> Self {
+        let wave = RegularWave {
+            amplitude,
+            omega,
+            phase: 0.0,
+            ramp_time: 0.0,
+        };
+        Self {
+            plant: EscapePlant { beta },
+            wave,
+            estimate: wave,
+            gains: Gains { k1: 2.0, k2: 3.0 },
+            actuator: UnbalancedMassActuator::paper(10.0),
+            initial: InitialState {
+                alpha: 0.3,
+                rate: 0.0,
+            },
+        }
+    }
+
+    /// Checks every parameter; gains that violate (17) pass only with `allow_unstable`.
+    pub fn validate(&self, allow_unstable: bool) -> Result<(), ParamError> {
+        self.plant.validate()?;
+        self.wave.validate("wave")?;
+        self.estimate.validate("estimate")?;
+        self.gains.validate(self.plant.beta, allow_unstable)?;
+        self.actuator.validate()?;
+        self.initial.validate()
+    }
+}
+
+/// Values at one sample point, lane-wise, as seen by an [`Observer`].
+#[derive(Debug, Clone, Copy)]
+pub struct PointLanes<L> {
+    /// Time.
+    pub t: f64,
+    /// Roll angle α.
+    pub alpha: L,
+    /// Roll rate α'.
+    pub rate: L,
+    /// True wave moment.
+    pub moment: L,
+    /// Commanded torque u_cmd of (15).
+    pub u_cmd: L,
+    /// Delivered torque u (after saturation).
+    pub u: L,
+}
+
+/// Watches the sample points of a run (e.g. to record a trajectory).
+pub trait Observer<L: Lane> {
+    /// Called at sample point `n` for the lanes still running.
+    fn point(&mut self, n: u64, p: &PointLanes<L>);
+}
+
+/// An observer that does nothing (compiled away).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoObserver;
+
+impl<L: Lane> Observer<L> for NoObserver {
+    #[inline(always)]
+    fn point(&mut self, _: u64, _: &PointLanes<L>) {}
+}
+
+/// Simulates `params` in batches of `L::LANES` samples; one [`SampleMetrics`] each.
+///
+/// The result for a sample does not depend on `L` or on its batch neighbours: lanes are
+/// independent and every operation is lane-wise IEEE arithmetic.
+pub fn simulate_batch<L: Lane>(sim: &SimSettings, params: &[SampleParams]) -> Vec<SampleMetrics> {
+    let mut out = Vec::with_capacity(params.len());
+    for chunk in params.chunks(L::LANES) {
+        out.extend(run_lanes::<L, _>(sim, chunk, &mut NoObserver));
+    }
+    out
+}
+
+/// Simulates one sample with `f64` lanes, reporting each sample point to `observer`.
+pub fn simulate_observed(
+    sim: &SimSettings,
+    params: &SampleParams,
+    observer: &mut impl Observer<f64>,
+) -> SampleMetrics {
+    run_lanes::<f64, _>(sim, std::slice::from_ref(params), observer)[0]
+}
+
+#[inline(always)]
+fn pack<L: Lane>(p: &[SampleParams], f: impl Fn(&SampleParams) -> f64) -> L {
+    // Pad the tail with copies of the last sample; their results are discarded.
+    L::from_fn(|i| f(&p[i.min(p.len() - 1)]))
+}
+
+/// The kernel: advances up to `L::LANES` samples from t = 0 to the end or their stop.
+fn run_lanes<L: Lane, O: Observer<L>>(
+    sim: &SimSettings,
+    p: &[SampleParams],
+    obs: &mut O,
+) -> Vec<SampleMetrics> {
+    let n_lanes = p.len().min(L::LANES);
+    let padded: Vec<SampleParams> = (0..L::LANES).map(|i| p[i.min(p.len() - 1)]).collect();
+    let steps = sim.steps();
+    let hold = sim.control.hold_steps(sim.dt).unwrap_or(1);
+    let continuous = matches!(sim.control, ControlMode::Continuous);
+    let h = L::splat(sim.dt);
+    let dt = sim.dt;
+
+    let beta: L = pack(p, |s| s.plant.beta);
+    let k1: L = pack(p, |s| s.gains.k1);
+    let k2: L = pack(p, |s| s.gains.k2);
+    let u_max: L = pack(p, |s| s.actuator.max_torque());
+    let threshold = L::splat(sim.capsize_threshold);
+    let limit = L::splat(DIVERGENCE_LIMIT);
+    let band: L = pack(p, |s| {
+        sim.settling.for_initial(s.initial.alpha, s.initial.rate)
+    });
+
+    let waves: Vec<RegularWave> = padded.iter().map(|s| s.wave).collect();
+    let estimates: Vec<RegularWave> = padded.iter().map(|s| s.estimate).collect();
+    let mut wave = WaveRotor::<L>::new(&waves, dt);
+    let mut est = WaveRotor::<L>::new(&estimates, dt);
+    let ramp = RampLanes::<L>::new(&waves);
+    let est_ramp = RampLanes::<L>::new(&estimates);
+
+    let mut x: State<L> = State::new(pack(p, |s| s.initial.alpha), pack(p, |s| s.initial.rate));
+    let mut m = MetricsLanes::new(band, x[0]);
+    let mut held_cmd = L::splat(0.0);
+    let mut held_u = L::splat(0.0);
+    let sixth = h / L::splat(6.0);
+    let two = L::splat(2.0);
+
+    let mut n: u64 = 0;
+    while n < steps {
+        let t = n as f64 * dt;
+        if n % ANCHOR_STEPS == 0 {
+            wave.anchor(t);
+            est.anchor(t);
+        }
+        let live = !m.stopped;
+        // Wave moments (true and estimated) at t, t + h/2 and t + h.
+        let r = [ramp.at(t), ramp.at(t + 0.5 * dt), ramp.at(t + dt)];
+        let re = [
+            est_ramp.at(t),
+            est_ramp.at(t + 0.5 * dt),
+            est_ramp.at(t + dt),
+        ];
+        let w0 = wave.moment(r[0]);
+        let e0 = est.moment(re[0]);
+        wave.advance_half_step();
+        est.advance_half_step();
+        let w1 = wave.moment(r[1]);
+        let e1 = est.moment(re[1]);
+        wave.advance_half_step();
+        est.advance_half_step();
+        let w2 = wave.moment(r[2]);
+        let e2 = est.moment(re[2]);
+        let w = [w0, w1, w1, w2];
+        let e = [e0, e1, e1, e2];
+
+        if !continuous && n % hold == 0 {
+            held_cmd = paper_law(k1, k2, x[0], x[1], e0);
+            held_u = saturate(held_cmd, u_max);
+        }
+        let mut cmd0 = held_cmd;
+        let mut u_stage = [held_u; 4];
+        let x_new = rk4_step(&x, h, |stage, y| {
+            let u = if continuous {
+                let c = paper_law(k1, k2, y[0], y[1], e[stage]);
+                if stage == 0 {
+                    cmd0 = c;
+                }
+                let u = saturate(c, u_max);
+                u_stage[stage] = u;
+                u
+            } else {
+                held_u
+            };
+            State::new(
+                y[1],
+                EscapePlant::acceleration(beta, y[0], y[1], w[stage], u),
+            )
+        });
+
+        obs.point(
+            n,
+            &PointLanes {
+                t,
+                alpha: x[0],
+                rate: x[1],
+                moment: w0,
+                u_cmd: cmd0,
+                u: u_stage[0],
+            },
+        );
+        let effort = (u_stage[0] * u_stage[0]
+            + two * (u_stage[1] * u_stage[1])
+            + two * (u_stage[2] * u_stage[2])
+            + u_stage[3] * u_stage[3])
+            * sixth;
+        m.actuation(
+            live,
+            cmd0.simd_abs().simd_gt(u_max),
+            u_stage[0].simd_abs(),
+            effort,
+        );
+
+        // Stop lanes that capsize or leave the finite range; they keep their last state.
+        let ok = x_new[0].simd_le(threshold)
+            & x_new[0].simd_ge(-limit)
+            & x_new[1].simd_abs().simd_le(limit);
+        let stopping = live & !ok;
+        let nf = L::splat(n as f64);
+        if stopping.any() {
+            let capsized = x_new[0].simd_gt(threshold);
+            m.stop(nf, stopping, capsized, x[0], x_new[0]);
+        }
+        let running = live & ok;
+        x = State::new(
+            x_new[0].select(running, x[0]),
+            x_new[1].select(running, x[1]),
+        );
+        m.point(nf, running, x[0]);
+        n += 1;
+        if !running.any() {
+            break;
+        }
+    }
+
+    let actuators: Vec<UnbalancedMassActuator> = padded.iter().map(|s| s.actuator).collect();
+    (0..n_lanes)
+        .map(|i| {
+            let a = actuators[i];
+            m.finish(
+                i,
+                dt,
+                steps,
+                sim.capsize_threshold,
+                |u| a.omega_for(u),
+                (x[0].extract(i), x[1].extract(i)),
+            )
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn simd_lanes_match_scalar_bit_for_bit() {
+        let sim = SimSettings::new(1e-3, 5.0);
+        let params: Vec<SampleParams> = (0..7)
+            .map(|i| {
+                let mut s =
+                    SampleParams::paper_case(0.5 + 0.1 * i as f64, 10.0 + i as f64, 0.5 * i as f64);
+                s.actuator.omega_max = 0.1 + 0.02 * i as f64;
+                s
+            })
+            .collect();
+        let scalar = simulate_batch::<f64>(&sim, &params);
+        let simd = simulate_batch::<crate::lane::F64x4>(&sim, &params);
+        assert_eq!(scalar, simd);
+    }
+}
