@@ -25,6 +25,7 @@
 
 pub mod actuator;
 pub mod controller;
+pub mod dist;
 pub mod error;
 pub mod integrate;
 pub mod lane;
@@ -32,6 +33,7 @@ pub mod metrics;
 pub mod plant;
 pub mod rng;
 pub mod simulate;
+pub mod study;
 pub mod trajectory;
 pub mod wave;
 

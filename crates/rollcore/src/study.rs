@@ -1,0 +1,1149 @@
+//! A robustness study: grid cells × Monte Carlo samples, with counter-based draws.
+//!
+//! Every physical parameter is a fixed value, a grid axis, or a distribution drawn per
+//! sample. The cartesian product of the axes (the gain sets first) gives the **cells**;
+//! each cell runs `samples` samples under a [`Design`]. The draws of sample j of cell c
+//! depend only on (seed, c, j), never on scheduling.
+
+use std::fmt;
+
+use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
+use serde::{Deserialize, Serialize};
+
+use crate::actuator::UnbalancedMassActuator;
+use crate::controller::{ControlMode, Gains};
+use crate::dist::Distribution;
+use crate::error::ParamError;
+use crate::metrics::SettlingBand;
+use crate::plant::{EscapePlant, InitialState};
+use crate::rng::{Purpose, Stream};
+use crate::simulate::{SampleParams, SimSettings};
+use crate::wave::RegularWave;
+
+/// One parameter of the study: fixed, a grid axis, or a per-sample distribution.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Param {
+    /// The same value everywhere.
+    Fixed(f64),
+    /// A grid axis given as its values.
+    List(Vec<f64>),
+    /// A grid axis of `steps` evenly spaced values from `from` to `to`.
+    Range {
+        /// First value.
+        from: f64,
+        /// Last value.
+        to: f64,
+        /// Number of values (≥ 1).
+        steps: u64,
+    },
+    /// Drawn per Monte Carlo sample.
+    Dist(Distribution),
+}
+
+impl Param {
+    /// The grid values of an axis (None for fixed values and distributions).
+    pub fn axis_values(&self) -> Option<Vec<f64>> {
+        match *self {
+            Param::List(ref v) => Some(v.clone()),
+            Param::Range { from, to, steps } => Some(
+                (0..steps)
+                    .map(|i| {
+                        if steps == 1 {
+                            from
+                        } else {
+                            from + (to - from) * (i as f64 / (steps - 1) as f64)
+                        }
+                    })
+                    .collect(),
+            ),
+            _ => None,
+        }
+    }
+
+    /// Smallest and largest value the parameter can take.
+    fn bounds(&self) -> (f64, f64) {
+        match self {
+            Param::Fixed(v) => (*v, *v),
+            Param::Dist(d) => d.support(),
+            _ => {
+                let v = self.axis_values().unwrap_or_default();
+                v.iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                        (lo.min(x), hi.max(x))
+                    })
+            }
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ParamTable {
+    from: Option<f64>,
+    to: Option<f64>,
+    steps: Option<u64>,
+    dist: Option<String>,
+    low: Option<f64>,
+    high: Option<f64>,
+    mean: Option<f64>,
+    std: Option<f64>,
+    mu: Option<f64>,
+    sigma: Option<f64>,
+}
+
+impl ParamTable {
+    fn into_param<E: de::Error>(self) -> Result<Param, E> {
+        let need = |v: Option<f64>, what: &str, kind: &str| {
+            v.ok_or_else(|| E::custom(format!("{kind} needs `{what}`")))
+        };
+        match (
+            self.dist.as_deref(),
+            self.from.is_some() || self.to.is_some() || self.steps.is_some(),
+        ) {
+            (Some(_), true) => Err(E::custom(
+                "a parameter is either a grid {from, to, steps} or a distribution {dist = ...}, not both",
+            )),
+            (None, true) => {
+                let steps = self
+                    .steps
+                    .ok_or_else(|| E::custom("a grid {from, to, steps} needs `steps`"))?;
+                Ok(Param::Range {
+                    from: need(self.from, "from", "a grid")?,
+                    to: need(self.to, "to", "a grid")?,
+                    steps,
+                })
+            }
+            (None, false) => Err(E::custom(
+                "expected a number, a list of numbers, a grid {from, to, steps} or a distribution {dist = \"uniform\" | \"normal\" | \"truncated_normal\" | \"lognormal\", ...}",
+            )),
+            (Some(kind), false) => {
+                let unused = |names: &[(&str, bool)]| -> Result<(), E> {
+                    match names.iter().find(|(_, present)| *present) {
+                        Some((n, _)) => Err(E::custom(format!(
+                            "`{n}` is not a parameter of dist = \"{kind}\""
+                        ))),
+                        None => Ok(()),
+                    }
+                };
+                let (lo, hi, me, sd, mu, sg) = (
+                    self.low.is_some(),
+                    self.high.is_some(),
+                    self.mean.is_some(),
+                    self.std.is_some(),
+                    self.mu.is_some(),
+                    self.sigma.is_some(),
+                );
+                let d = match kind {
+                    "uniform" => {
+                        unused(&[("mean", me), ("std", sd), ("mu", mu), ("sigma", sg)])?;
+                        Distribution::Uniform {
+                            low: need(self.low, "low", "uniform")?,
+                            high: need(self.high, "high", "uniform")?,
+                        }
+                    }
+                    "normal" => {
+                        unused(&[("low", lo), ("high", hi), ("mu", mu), ("sigma", sg)])?;
+                        Distribution::Normal {
+                            mean: need(self.mean, "mean", "normal")?,
+                            std: need(self.std, "std", "normal")?,
+                        }
+                    }
+                    "truncated_normal" => {
+                        unused(&[("mu", mu), ("sigma", sg)])?;
+                        Distribution::TruncatedNormal {
+                            mean: need(self.mean, "mean", "truncated_normal")?,
+                            std: need(self.std, "std", "truncated_normal")?,
+                            low: need(self.low, "low", "truncated_normal")?,
+                            high: need(self.high, "high", "truncated_normal")?,
+                        }
+                    }
+                    "lognormal" => {
+                        unused(&[("low", lo), ("high", hi), ("mean", me), ("std", sd)])?;
+                        Distribution::LogNormal {
+                            mu: need(self.mu, "mu", "lognormal")?,
+                            sigma: need(self.sigma, "sigma", "lognormal")?,
+                        }
+                    }
+                    other => {
+                        return Err(E::custom(format!(
+                            "unknown dist = \"{other}\", expected \"uniform\", \"normal\", \"truncated_normal\" or \"lognormal\""
+                        )));
+                    }
+                };
+                Ok(Param::Dist(d))
+            }
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Param {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Param;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a number, a list of numbers, a grid {from, to, steps} or a distribution {dist = ...}")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Param, E> {
+                Ok(Param::Fixed(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Param, E> {
+                Ok(Param::Fixed(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Param, E> {
+                Ok(Param::Fixed(v as f64))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Param, A::Error> {
+                let mut v = Vec::new();
+                while let Some(x) = seq.next_element::<f64>()? {
+                    v.push(x);
+                }
+                Ok(Param::List(v))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Param, A::Error> {
+                ParamTable::deserialize(de::value::MapAccessDeserializer::new(map))?.into_param()
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// How the uniforms behind a cell's distributions are laid out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Design {
+    /// Independent draws.
+    #[default]
+    Random,
+    /// Latin hypercube: each dimension's samples fill its n strata once.
+    Latin,
+    /// Owen-scrambled Sobol points (best with a power-of-two sample count, ≤ 65 536).
+    Sobol,
+}
+
+/// Simulation settings as written in a study file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimSpec {
+    /// RK4 step.
+    pub dt: f64,
+    /// Simulated time per sample.
+    pub duration: f64,
+    /// Absolute settling band |α| ≤ b (default 0.01).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settling_band: Option<f64>,
+    /// Settling band relative to the initial deviation √(α0² + α'0²).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settling_relative: Option<f64>,
+    /// Capsize threshold on α (default 1).
+    #[serde(default = "one")]
+    pub capsize_threshold: f64,
+    /// Sample period of a digital controller with zero-order hold (absent: continuous).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control_period: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn zero() -> Param {
+    Param::Fixed(0.0)
+}
+fn one_param() -> Param {
+    Param::Fixed(1.0)
+}
+
+/// The plant as written in a study file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSpec {
+    /// Damping β of (14).
+    pub beta: Param,
+}
+
+/// The wave as written in a study file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaveSpec {
+    /// Moment amplitude F.
+    pub amplitude: Param,
+    /// Frequency ratio Ω.
+    pub omega: Param,
+    /// Start phase φ0 (rad).
+    #[serde(default = "zero")]
+    pub phase: Param,
+    /// Ramp-in time.
+    #[serde(default = "zero")]
+    pub ramp_time: Param,
+}
+
+/// The controller's estimate of the wave; an absent key means exact knowledge.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimateSpec {
+    /// F̂.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub amplitude: Option<Param>,
+    /// Ω̂.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub omega: Option<Param>,
+    /// φ̂.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<Param>,
+}
+
+/// The actuator as written in a study file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorSpec {
+    /// Rotor mass m (kg).
+    pub mass: Param,
+    /// |A| (m).
+    pub arm: Param,
+    /// B (m).
+    pub eccentricity: Param,
+    /// ω_max (rad/s).
+    pub omega_max: Param,
+    /// N·m per plant unit.
+    #[serde(default = "one_param")]
+    pub torque_scale: Param,
+}
+
+/// The initial state as written in a study file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    /// α(0).
+    #[serde(default = "zero")]
+    pub alpha: Param,
+    /// α'(0).
+    #[serde(default = "zero")]
+    pub rate: Param,
+}
+
+impl Default for InitialSpec {
+    fn default() -> Self {
+        Self {
+            alpha: zero(),
+            rate: zero(),
+        }
+    }
+}
+
+/// A named gain set of the controller (15).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainSet {
+    /// Name shown in outputs.
+    pub name: String,
+    /// Velocity gain.
+    pub k1: f64,
+    /// Position gain.
+    pub k2: f64,
+}
+
+/// What a front end should write besides the summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// One row per sample (`samples.csv`).
+    #[serde(default)]
+    pub samples: bool,
+    /// Each cell's worst sample, re-simulated and recorded (`trajectories.mcap`).
+    #[serde(default)]
+    pub trajectories: bool,
+    /// Keep every n-th sample point of recorded trajectories.
+    #[serde(default = "ten")]
+    pub record_every: u64,
+}
+
+fn ten() -> u64 {
+    10
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        Self {
+            samples: false,
+            trajectories: false,
+            record_every: 10,
+        }
+    }
+}
+
+/// A study file, as the user writes it (the TOML schema of `rollcli sweep`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudySpec {
+    /// Seed of every random stream.
+    #[serde(default)]
+    pub seed: u64,
+    /// Monte Carlo samples per cell.
+    pub samples: u64,
+    /// Sampling design.
+    #[serde(default)]
+    pub design: Design,
+    /// Accept gains that violate (17).
+    #[serde(default)]
+    pub allow_unstable: bool,
+    /// Simulation settings.
+    pub sim: SimSpec,
+    /// Plant.
+    pub plant: PlantSpec,
+    /// True wave.
+    pub wave: WaveSpec,
+    /// Controller's estimate of the wave.
+    #[serde(default)]
+    pub estimate: EstimateSpec,
+    /// Actuator.
+    pub actuator: ActuatorSpec,
+    /// Initial state.
+    #[serde(default)]
+    pub initial: InitialSpec,
+    /// Gain sets (one more grid axis).
+    pub gains: Vec<GainSet>,
+    /// Outputs to write.
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+/// Indices of the study's parameters, in their canonical order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(usize)]
+#[allow(missing_docs)]
+pub enum Key {
+    Beta,
+    Amplitude,
+    Omega,
+    Phase,
+    RampTime,
+    EstAmplitude,
+    EstOmega,
+    EstPhase,
+    Mass,
+    Arm,
+    Eccentricity,
+    OmegaMax,
+    TorqueScale,
+    Alpha0,
+    Rate0,
+}
+
+/// Dotted names of the parameters, in canonical order (also the CSV column names).
+pub const KEYS: [&str; 15] = [
+    "plant.beta",
+    "wave.amplitude",
+    "wave.omega",
+    "wave.phase",
+    "wave.ramp_time",
+    "estimate.amplitude",
+    "estimate.omega",
+    "estimate.phase",
+    "actuator.mass",
+    "actuator.arm",
+    "actuator.eccentricity",
+    "actuator.omega_max",
+    "actuator.torque_scale",
+    "initial.alpha",
+    "initial.rate",
+];
+
+/// Allowed range of each parameter: (low, low inclusive, high).
+fn domain(k: usize) -> (f64, bool, f64) {
+    const ANY: (f64, bool, f64) = (f64::NEG_INFINITY, true, f64::INFINITY);
+    const NONNEG: (f64, bool, f64) = (0.0, true, f64::INFINITY);
+    const POS: (f64, bool, f64) = (0.0, false, f64::INFINITY);
+    match k {
+        0 | 3 | 7 | 13 | 14 => ANY,
+        1 | 2 | 4 | 5 | 6 => NONNEG,
+        _ => POS,
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Source {
+    Fixed(f64),
+    Axis(usize),
+    Dim(usize, Distribution),
+    Exact(usize),
+}
+
+/// A grid axis of the study.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Axis {
+    /// Dotted parameter name.
+    pub key: &'static str,
+    /// Values along the axis.
+    pub values: Vec<f64>,
+}
+
+/// A validated study, ready to produce the parameters of any (cell, sample).
+#[derive(Debug, Clone)]
+pub struct Study {
+    spec: StudySpec,
+    sim: SimSettings,
+    steps: u64,
+    sources: [Source; 15],
+    axes: Vec<Axis>,
+    dims: Vec<usize>,
+    n_cells: u64,
+}
+
+/// The coordinates of one cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    /// Cell index (row of `summary.csv`).
+    pub index: u64,
+    /// Index of the gain set.
+    pub gains: usize,
+    /// Index along each axis of [`Study::axes`].
+    pub coords: Vec<usize>,
+}
+
+/// The samples of one cell: parameters and the values drawn for each dimension.
+#[derive(Debug, Clone)]
+pub struct CellSamples {
+    /// Parameters of each sample.
+    pub params: Vec<SampleParams>,
+    /// Drawn values, `samples × dims` row-major (see [`Study::dims`]).
+    pub draws: Vec<f64>,
+}
+
+/// Upper bound on cells × samples, far beyond any real study, against typos like 1e15.
+pub const MAX_TOTAL_SAMPLES: f64 = 1e12;
+
+impl Study {
+    /// Validates a study file; every error names its key.
+    pub fn new(spec: StudySpec) -> Result<Self, ParamError> {
+        let s = &spec.sim;
+        let settling = match (s.settling_band, s.settling_relative) {
+            (Some(_), Some(_)) => {
+                return Err(ParamError::range(
+                    "sim.settling_relative",
+                    s.settling_relative.unwrap_or(0.0),
+                    "only one of sim.settling_band and sim.settling_relative",
+                ));
+            }
+            (_, Some(f)) => SettlingBand::Relative(f),
+            (b, None) => SettlingBand::Absolute(b.unwrap_or(0.01)),
+        };
+        let sim = SimSettings {
+            dt: s.dt,
+            duration: s.duration,
+            settling,
+            capsize_threshold: s.capsize_threshold,
+            control: match s.control_period {
+                Some(period) => ControlMode::Sampled { period },
+                None => ControlMode::Continuous,
+            },
+        };
+        let steps = sim.validate().map_err(|e| prefix(e, "sim."))?;
+        if spec.samples == 0 {
+            return Err(ParamError::range(
+                "samples",
+                0.0,
+                "at least 1 sample per cell",
+            ));
+        }
+        if spec.samples > u64::from(u32::MAX) {
+            return Err(ParamError::range(
+                "samples",
+                spec.samples as f64,
+                "at most 4294967295 samples per cell",
+            ));
+        }
+        if spec.design == Design::Sobol && spec.samples > 1 << 16 {
+            return Err(ParamError::range(
+                "samples",
+                spec.samples as f64,
+                "at most 65536 samples per cell with design = \"sobol\"",
+            ));
+        }
+        if spec.output.record_every == 0 {
+            return Err(ParamError::range("output.record_every", 0.0, "at least 1"));
+        }
+        if spec.gains.is_empty() {
+            return Err(ParamError::range(
+                "gains",
+                0.0,
+                "at least one [[gains]] set with name, k1 and k2",
+            ));
+        }
+        let specs = spec_params(&spec);
+        let mut sources = [Source::Fixed(0.0); 15];
+        let mut axes = Vec::new();
+        let mut dims = Vec::new();
+        for (k, p) in specs.iter().enumerate() {
+            let key = KEYS[k];
+            sources[k] = match p {
+                None => Source::Exact(k - 4),
+                Some(p) => {
+                    check_param(key, p, domain(k))?;
+                    match p {
+                        Param::Fixed(v) => Source::Fixed(*v),
+                        Param::Dist(d) => {
+                            dims.push(k);
+                            Source::Dim(dims.len() - 1, *d)
+                        }
+                        _ => {
+                            axes.push(Axis {
+                                key,
+                                values: p.axis_values().unwrap_or_default(),
+                            });
+                            Source::Axis(axes.len() - 1)
+                        }
+                    }
+                }
+            };
+        }
+        if spec.design == Design::Sobol && dims.len() > sobol_burley::NUM_DIMENSIONS as usize {
+            return Err(ParamError::range(
+                "design",
+                dims.len() as f64,
+                "at most 256 sampled parameters with design = \"sobol\"",
+            ));
+        }
+        let bounds = |k: usize| -> (f64, f64) {
+            match &specs[k] {
+                Some(p) => p.bounds(),
+                None => specs[k - 4]
+                    .as_ref()
+                    .map(Param::bounds)
+                    .unwrap_or((0.0, 0.0)),
+            }
+        };
+        // The initial roll must be on the safe side of the capsize threshold.
+        let (_, a_hi) = bounds(Key::Alpha0 as usize);
+        if a_hi >= sim.capsize_threshold {
+            return Err(ParamError::range(
+                "initial.alpha",
+                a_hi,
+                format!(
+                    "values below sim.capsize_threshold = {} (an unbounded distribution can exceed it: use uniform or truncated_normal)",
+                    sim.capsize_threshold
+                ),
+            ));
+        }
+        // The torque bound 2 m |A| B ω_max² / scale must be finite for every sample.
+        let hi = |k: Key| bounds(k as usize).1;
+        let lo = |k: Key| bounds(k as usize).0;
+        let t_max = 2.0
+            * hi(Key::Mass)
+            * hi(Key::Arm)
+            * hi(Key::Eccentricity)
+            * hi(Key::OmegaMax)
+            * hi(Key::OmegaMax)
+            / lo(Key::TorqueScale);
+        if !t_max.is_finite() {
+            return Err(ParamError::range(
+                "actuator.omega_max",
+                hi(Key::OmegaMax),
+                "an actuator whose largest torque 2 m |A| B omega_max^2 / torque_scale is finite (use bounded distributions)",
+            ));
+        }
+        let (beta_lo, beta_hi) = bounds(Key::Beta as usize);
+        let mut fastest = (hi(Key::Omega), "wave.omega");
+        if hi(Key::EstOmega) > fastest.0 {
+            fastest = (hi(Key::EstOmega), "estimate.omega");
+        }
+        for (gi, g) in spec.gains.iter().enumerate() {
+            let gains = Gains { k1: g.k1, k2: g.k2 };
+            gains.validate(beta_lo, spec.allow_unstable).map_err(|e| match e {
+                ParamError::UnstableGains { k1, k2, beta, reason } => ParamError::UnstableGains {
+                    k1,
+                    k2,
+                    beta,
+                    reason: format!("gain set `{}` (gains[{gi}]): {reason}; set allow_unstable = true to study it anyway", g.name),
+                },
+                other => prefix(other, &format!("gains[{gi}].")),
+            })?;
+            // Largest |root| of (17) over the β range.
+            for beta in [beta_lo, beta_hi] {
+                let (b, c) = (beta + g.k1, 1.0 + g.k2);
+                let disc = b * b - 4.0 * c;
+                let r = if disc >= 0.0 {
+                    (b.abs() + disc.sqrt()) / 2.0
+                } else {
+                    c.abs().sqrt()
+                };
+                if r > fastest.0 {
+                    fastest = (r, "the closed loop (17)");
+                }
+            }
+        }
+        if !(fastest.0 * sim.dt <= 0.2) {
+            return Err(ParamError::range(
+                "sim.dt",
+                sim.dt,
+                format!(
+                    "a step that resolves the fastest motion: {} reaches rate {} and rate * dt = {:.3} > 0.2; use dt <= {:.3e}",
+                    fastest.1,
+                    fastest.0,
+                    fastest.0 * sim.dt,
+                    0.2 / fastest.0
+                ),
+            ));
+        }
+        let mut names = std::collections::HashSet::new();
+        for (gi, g) in spec.gains.iter().enumerate() {
+            if !names.insert(g.name.as_str()) {
+                return Err(ParamError::range(
+                    format!("gains[{gi}].name"),
+                    gi as f64,
+                    format!("a unique name (`{}` is used twice)", g.name),
+                ));
+            }
+        }
+        let n_cells = axes
+            .iter()
+            .fold(spec.gains.len() as f64, |n, a| n * a.values.len() as f64);
+        if n_cells * spec.samples as f64 > MAX_TOTAL_SAMPLES {
+            return Err(ParamError::range(
+                "samples",
+                spec.samples as f64,
+                format!("at most {MAX_TOTAL_SAMPLES:e} samples in all ({n_cells} cells)"),
+            ));
+        }
+        Ok(Self {
+            n_cells: n_cells as u64,
+            spec,
+            sim,
+            steps,
+            sources,
+            axes,
+            dims,
+        })
+    }
+
+    /// The study file this was built from.
+    pub fn spec(&self) -> &StudySpec {
+        &self.spec
+    }
+
+    /// Simulation settings.
+    pub fn sim(&self) -> &SimSettings {
+        &self.sim
+    }
+
+    /// RK4 steps per sample.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Number of cells.
+    pub fn n_cells(&self) -> u64 {
+        self.n_cells
+    }
+
+    /// Samples per cell.
+    pub fn samples(&self) -> u64 {
+        self.spec.samples
+    }
+
+    /// Grid axes after the gain set, slowest first.
+    pub fn axes(&self) -> &[Axis] {
+        &self.axes
+    }
+
+    /// Names of the sampled parameters, in draw order.
+    pub fn dims(&self) -> Vec<&'static str> {
+        self.dims.iter().map(|&k| KEYS[k]).collect()
+    }
+
+    /// The gain sets.
+    pub fn gain_sets(&self) -> &[GainSet] {
+        &self.spec.gains
+    }
+
+    /// The coordinates of cell `index` (gain set slowest, last axis fastest).
+    pub fn cell(&self, index: u64) -> Cell {
+        let mut rest = index;
+        let mut coords = vec![0; self.axes.len()];
+        for (i, a) in self.axes.iter().enumerate().rev() {
+            let n = a.values.len() as u64;
+            coords[i] = (rest % n) as usize;
+            rest /= n;
+        }
+        Cell {
+            index,
+            gains: rest as usize,
+            coords,
+        }
+    }
+
+    /// The axis values of a cell, in [`Study::axes`] order.
+    pub fn cell_values(&self, cell: &Cell) -> Vec<f64> {
+        self.axes
+            .iter()
+            .zip(&cell.coords)
+            .map(|(a, &i)| a.values[i])
+            .collect()
+    }
+
+    /// The uniforms in (0, 1) of every sample of a cell, `samples × dims` row-major.
+    fn uniforms(&self, cell: u64) -> Vec<f64> {
+        let n = self.spec.samples as usize;
+        let d = self.dims.len();
+        let seed = self.spec.seed;
+        let mut u = vec![0.0; n * d];
+        match self.spec.design {
+            Design::Random => {
+                for j in 0..n {
+                    let s = Stream::new(seed, cell, j as u32, Purpose::Draws);
+                    for k in 0..d {
+                        u[j * d + k] = s.uniform(k as u32);
+                    }
+                }
+            }
+            Design::Latin => {
+                for k in 0..d {
+                    let perm = permutation(
+                        n,
+                        Stream::new(seed, cell, k as u32, Purpose::LatinPermutation),
+                    );
+                    for j in 0..n {
+                        let jitter =
+                            Stream::new(seed, cell, j as u32, Purpose::Draws).uniform(k as u32);
+                        u[j * d + k] = (perm[j] as f64 + jitter) / n as f64;
+                    }
+                }
+            }
+            Design::Sobol => {
+                let scramble = Stream::new(seed, cell, 0, Purpose::SobolScramble).word(0) as u32;
+                for j in 0..n {
+                    let s = Stream::new(seed, cell, j as u32, Purpose::Draws);
+                    for k in 0..d {
+                        // 24 bits of scrambled Sobol, completed to full precision by a
+                        // uniform jitter within the point's 2^-24 stratum.
+                        let p = f64::from(sobol_burley::sample(j as u32, k as u32, scramble));
+                        u[j * d + k] = p + s.uniform(k as u32) * (1.0 / (1u64 << 24) as f64);
+                    }
+                }
+            }
+        }
+        u
+    }
+
+    /// Parameters and draws of every sample of cell `index`.
+    pub fn cell_samples(&self, index: u64) -> CellSamples {
+        let cell = self.cell(index);
+        let g = &self.spec.gains[cell.gains];
+        let gains = Gains { k1: g.k1, k2: g.k2 };
+        let u = self.uniforms(index);
+        let d = self.dims.len();
+        let n = self.spec.samples as usize;
+        let mut draws = vec![0.0; n * d];
+        let mut params = Vec::with_capacity(n);
+        for j in 0..n {
+            let mut v = [0.0; 15];
+            for k in 0..15 {
+                v[k] = match self.sources[k] {
+                    Source::Fixed(x) => x,
+                    Source::Axis(a) => self.axes[a].values[cell.coords[a]],
+                    Source::Dim(i, dist) => {
+                        let x = dist.quantile(u[j * d + i]);
+                        draws[j * d + i] = x;
+                        x
+                    }
+                    Source::Exact(t) => v[t],
+                };
+            }
+            params.push(params_from(&v, gains));
+        }
+        CellSamples { params, draws }
+    }
+
+    /// Total sample-steps of the study (cells × samples × steps).
+    pub fn sample_steps(&self) -> f64 {
+        self.n_cells as f64 * self.spec.samples as f64 * self.steps as f64
+    }
+}
+
+fn params_from(v: &[f64; 15], gains: Gains) -> SampleParams {
+    SampleParams {
+        plant: EscapePlant { beta: v[0] },
+        wave: RegularWave {
+            amplitude: v[1],
+            omega: v[2],
+            phase: v[3],
+            ramp_time: v[4],
+        },
+        estimate: RegularWave {
+            amplitude: v[5],
+            omega: v[6],
+            phase: v[7],
+            ramp_time: v[4],
+        },
+        gains,
+        actuator: UnbalancedMassActuator {
+            mass: v[8],
+            arm: v[9],
+            eccentricity: v[10],
+            omega_max: v[11],
+            torque_scale: v[12],
+        },
+        initial: InitialState {
+            alpha: v[13],
+            rate: v[14],
+        },
+    }
+}
+
+fn spec_params(s: &StudySpec) -> [Option<Param>; 15] {
+    [
+        Some(s.plant.beta.clone()),
+        Some(s.wave.amplitude.clone()),
+        Some(s.wave.omega.clone()),
+        Some(s.wave.phase.clone()),
+        Some(s.wave.ramp_time.clone()),
+        s.estimate.amplitude.clone(),
+        s.estimate.omega.clone(),
+        s.estimate.phase.clone(),
+        Some(s.actuator.mass.clone()),
+        Some(s.actuator.arm.clone()),
+        Some(s.actuator.eccentricity.clone()),
+        Some(s.actuator.omega_max.clone()),
+        Some(s.actuator.torque_scale.clone()),
+        Some(s.initial.alpha.clone()),
+        Some(s.initial.rate.clone()),
+    ]
+}
+
+fn prefix(e: ParamError, p: &str) -> ParamError {
+    match e {
+        ParamError::OutOfRange {
+            name,
+            value,
+            expected,
+        } => ParamError::OutOfRange {
+            name: format!("{p}{name}"),
+            value,
+            expected,
+        },
+        ParamError::NotMultipleOfStep { name, value, dt } => ParamError::NotMultipleOfStep {
+            name: format!("{p}{name}"),
+            value,
+            dt,
+        },
+        other => other,
+    }
+}
+
+/// Largest grid axis accepted, against typos like `steps = 1e9`.
+pub const MAX_AXIS_VALUES: u64 = 10_000_000;
+
+fn check_param(
+    key: &str,
+    p: &Param,
+    (lo, lo_incl, hi): (f64, bool, f64),
+) -> Result<(), ParamError> {
+    let expected = || {
+        let l = if lo_incl { ">=" } else { ">" };
+        if lo.is_finite() {
+            format!("a finite number {l} {lo}")
+        } else {
+            "a finite number".to_string()
+        }
+    };
+    let ok = |x: f64| x.is_finite() && (if lo_incl { x >= lo } else { x > lo }) && x <= hi;
+    match p {
+        Param::Fixed(x) => {
+            if !ok(*x) {
+                return Err(ParamError::range(key, *x, expected()));
+            }
+        }
+        Param::List(v) => {
+            if v.is_empty() {
+                return Err(ParamError::range(
+                    key,
+                    0.0,
+                    "a non-empty list of values (the grid axis is empty)",
+                ));
+            }
+            if let Some(&x) = v.iter().find(|&&x| !ok(x)) {
+                return Err(ParamError::range(
+                    key,
+                    x,
+                    format!("grid values that are each {}", expected()),
+                ));
+            }
+        }
+        Param::Range { from, to, steps } => {
+            if *steps == 0 {
+                return Err(ParamError::range(
+                    format!("{key}.steps"),
+                    0.0,
+                    "at least 1 (the grid axis is empty)",
+                ));
+            }
+            if *steps > MAX_AXIS_VALUES {
+                return Err(ParamError::range(
+                    format!("{key}.steps"),
+                    *steps as f64,
+                    format!("at most {MAX_AXIS_VALUES}"),
+                ));
+            }
+            for (name, x) in [("from", *from), ("to", *to)] {
+                if !ok(x) {
+                    return Err(ParamError::range(format!("{key}.{name}"), x, expected()));
+                }
+            }
+        }
+        Param::Dist(d) => {
+            if let Some(why) = d.problem() {
+                return Err(ParamError::range(
+                    key,
+                    f64::NAN,
+                    format!("a valid distribution: {why}"),
+                ));
+            }
+            let (s_lo, s_hi) = d.support();
+            if !(if lo_incl {
+                s_lo >= lo
+            } else {
+                s_lo > lo || (s_lo == lo && matches!(d, Distribution::LogNormal { .. }))
+            }) || s_hi > hi
+            {
+                return Err(ParamError::range(
+                    key,
+                    s_lo,
+                    format!(
+                        "a distribution whose values are each {} (use uniform, truncated_normal or lognormal)",
+                        expected()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A uniformly random permutation of 0..n (Fisher–Yates on a keyed stream).
+fn permutation(n: usize, s: Stream) -> Vec<u32> {
+    let mut p: Vec<u32> = (0..n as u32).collect();
+    for i in (1..n).rev() {
+        // Multiply-shift maps 64 random bits to 0..=i with bias < 2^-32 for n < 2^32.
+        let j = ((u128::from(s.word(i as u32)) * (i as u128 + 1)) >> 64) as usize;
+        p.swap(i, j);
+    }
+    p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn study(design: &str, samples: u64) -> Study {
+        let text = format!(
+            r#"
+            samples = {samples}
+            design = "{design}"
+            seed = 7
+            [sim]
+            dt = 0.001
+            duration = 1.0
+            [plant]
+            beta = {{ dist = "uniform", low = 0.5, high = 1.5 }}
+            [wave]
+            amplitude = [0.0, 1.0, 2.0]
+            omega = {{ from = 10.0, to = 20.0, steps = 2 }}
+            [actuator]
+            mass = 15
+            arm = 3
+            eccentricity = 1
+            omega_max = 0.15
+            [initial]
+            alpha = {{ dist = "truncated_normal", mean = 0.0, std = 0.1, low = -0.5, high = 0.5 }}
+            [[gains]]
+            name = "a"
+            k1 = 2
+            k2 = 3
+            [[gains]]
+            name = "b"
+            k1 = 1
+            k2 = 1
+            "#
+        );
+        Study::new(toml::from_str(&text).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn cells_are_the_product_of_gain_sets_and_axes_last_fastest() {
+        let s = study("random", 4);
+        assert_eq!(s.n_cells(), 2 * 3 * 2);
+        let c = s.cell(7);
+        assert_eq!((c.gains, c.coords.clone()), (1, vec![0, 1]));
+        assert_eq!(s.cell_values(&c), vec![0.0, 20.0]);
+        let p = &s.cell_samples(7).params[0];
+        assert_eq!(
+            (p.gains.k1, p.wave.amplitude, p.wave.omega),
+            (1.0, 0.0, 20.0)
+        );
+        // Exact estimate: the controller knows the drawn wave.
+        assert_eq!(p.estimate, p.wave);
+        assert_eq!(s.dims(), vec!["plant.beta", "initial.alpha"]);
+    }
+
+    #[test]
+    fn draws_depend_only_on_seed_cell_and_sample() {
+        let s = study("random", 8);
+        let a = s.cell_samples(3);
+        let b = study("random", 16).cell_samples(3);
+        assert_eq!(a.draws[..], b.draws[..16]);
+        assert_ne!(a.draws, s.cell_samples(4).draws);
+    }
+
+    #[test]
+    fn latin_hypercube_puts_one_sample_in_each_stratum_of_each_dimension() {
+        let s = study("latin", 50);
+        let u = s.uniforms(5);
+        for k in 0..2 {
+            let mut strata: Vec<usize> = (0..50).map(|j| (u[j * 2 + k] * 50.0) as usize).collect();
+            strata.sort_unstable();
+            assert_eq!(strata, (0..50).collect::<Vec<_>>());
+        }
+    }
+
+    #[test]
+    fn sobol_points_are_stratified_in_each_dimension() {
+        // A (t, m, s)-net in base 2: 64 points put one in each interval of width 1/64.
+        let s = study("sobol", 64);
+        let u = s.uniforms(2);
+        for k in 0..2 {
+            let mut strata: Vec<usize> = (0..64).map(|j| (u[j * 2 + k] * 64.0) as usize).collect();
+            strata.sort_unstable();
+            assert_eq!(strata, (0..64).collect::<Vec<_>>());
+        }
+        assert!(u.iter().all(|&x| x > 0.0 && x < 1.0));
+    }
+
+    #[test]
+    fn unstable_gains_are_refused_naming_the_gain_set() {
+        let mut spec = study("random", 4).spec().clone();
+        spec.gains[1].k1 = -0.6;
+        let e = Study::new(spec.clone()).unwrap_err().to_string();
+        assert!(e.contains("`b`") && e.contains("beta + k1"), "{e}");
+        spec.allow_unstable = true;
+        assert!(Study::new(spec).is_ok());
+    }
+
+    #[test]
+    fn a_step_too_coarse_for_the_wave_names_the_dt_that_would_do() {
+        let mut spec = study("random", 4).spec().clone();
+        spec.sim.dt = 0.02;
+        spec.sim.duration = 1.0;
+        let e = Study::new(spec).unwrap_err().to_string();
+        assert!(
+            e.contains("sim.dt") && e.contains("wave.omega") && e.contains("1.000e-2"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn latin_permutation_is_a_permutation() {
+        let mut p = permutation(1000, Stream::new(1, 2, 3, Purpose::LatinPermutation));
+        p.sort_unstable();
+        assert_eq!(p, (0..1000).collect::<Vec<_>>());
+    }
+}
