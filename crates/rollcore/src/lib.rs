@@ -10,7 +10,8 @@
 //! - [`rk4_step`]: fixed-step RK4, generic over the [`Lane`] type (scalar or SIMD).
 //! - [`simulate_batch`]: the kernel, giving each sample its [`SampleMetrics`].
 //! - [`Trajectory`]: one recorded run, for plots.
-//! - [`study`]: grids of cells × Monte Carlo samples, with counter-based random draws.
+//! - [`study::Study`]: grids of cells × Monte Carlo samples, with counter-based draws.
+//! - [`sweep::run_cells`]: a study run in parallel, cell summaries in [`stats`].
 //!
 //! The crate performs no file or terminal I/O.
 //!
@@ -33,7 +34,9 @@ pub mod metrics;
 pub mod plant;
 pub mod rng;
 pub mod simulate;
+pub mod stats;
 pub mod study;
+pub mod sweep;
 pub mod trajectory;
 pub mod wave;
 
@@ -47,5 +50,8 @@ pub use plant::{EscapePlant, InitialState};
 pub use simulate::{
     NoObserver, Observer, PointLanes, SampleParams, SimSettings, simulate_batch, simulate_observed,
 };
+pub use stats::CellSummary;
+pub use study::{Study, StudySpec};
+pub use sweep::{CellResult, SweepOptions, run_cells};
 pub use trajectory::{Trajectory, simulate_recorded};
 pub use wave::RegularWave;

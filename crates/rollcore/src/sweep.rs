@@ -1,0 +1,122 @@
+//! Running a study in parallel: cells in bounded chunks, samples packed on SIMD lanes
+//! across cells, results handed to a sink in cell order.
+
+use std::ops::Range;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use rayon::prelude::*;
+
+use crate::lane::F64x4;
+use crate::metrics::SampleMetrics;
+use crate::simulate::simulate_batch;
+use crate::stats::CellSummary;
+use crate::study::{CellSamples, Study};
+
+/// Samples per parallel work item (a multiple of every lane width).
+const BATCH: usize = 64;
+
+/// Default number of samples held in memory at once.
+pub const DEFAULT_SAMPLES_IN_FLIGHT: usize = 1 << 16;
+
+/// One finished cell.
+#[derive(Debug, Clone)]
+pub struct CellResult {
+    /// Cell index.
+    pub index: u64,
+    /// Its samples' parameters and draws.
+    pub samples: CellSamples,
+    /// Its samples' metrics, in sample order.
+    pub metrics: Vec<SampleMetrics>,
+    /// Its statistics.
+    pub summary: CellSummary,
+}
+
+/// Why a sweep stopped early.
+#[derive(Debug)]
+pub enum SweepStop<E> {
+    /// The cancel flag was raised; the cells before `next_cell` were delivered.
+    Cancelled {
+        /// First cell not delivered.
+        next_cell: u64,
+    },
+    /// The sink failed.
+    Sink(E),
+}
+
+/// How to run a sweep.
+#[derive(Clone, Copy)]
+pub struct SweepOptions<'a> {
+    /// Upper bound on samples held at once (at least one cell is always held).
+    pub samples_in_flight: usize,
+    /// Raised from outside (e.g. on SIGINT) to stop at the next chunk.
+    pub cancel: Option<&'a AtomicBool>,
+    /// Called from worker threads with the sample-steps just finished.
+    pub progress: &'a (dyn Fn(u64) + Sync),
+}
+
+impl Default for SweepOptions<'_> {
+    fn default() -> Self {
+        Self {
+            samples_in_flight: DEFAULT_SAMPLES_IN_FLIGHT,
+            cancel: None,
+            progress: &|_| {},
+        }
+    }
+}
+
+/// Runs cells `cells` of `study` on the current rayon pool, handing each finished cell
+/// to `sink` in increasing index order. Results do not depend on the thread count.
+pub fn run_cells<E>(
+    study: &Study,
+    cells: Range<u64>,
+    opts: SweepOptions<'_>,
+    mut sink: impl FnMut(CellResult) -> Result<(), E>,
+) -> Result<(), SweepStop<E>> {
+    let per_cell = study.samples().max(1) as usize;
+    let chunk = (opts.samples_in_flight / per_cell).max(1) as u64;
+    let steps = study.steps();
+    let cancelled = || opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    let mut start = cells.start;
+    while start < cells.end {
+        if cancelled() {
+            return Err(SweepStop::Cancelled { next_cell: start });
+        }
+        let end = (start + chunk).min(cells.end);
+        let samples: Vec<CellSamples> = (start..end)
+            .into_par_iter()
+            .map(|c| study.cell_samples(c))
+            .collect();
+        let flat: Vec<_> = samples
+            .iter()
+            .flat_map(|s| s.params.iter().copied())
+            .collect();
+        let metrics: Vec<Vec<SampleMetrics>> = flat
+            .par_chunks(BATCH)
+            .map(|b| {
+                if cancelled() {
+                    return Vec::new();
+                }
+                let m = simulate_batch::<F64x4>(study.sim(), b);
+                (opts.progress)(b.len() as u64 * steps);
+                m
+            })
+            .collect();
+        if cancelled() {
+            return Err(SweepStop::Cancelled { next_cell: start });
+        }
+        let mut flat_metrics = metrics.into_iter().flatten();
+        for (i, s) in samples.into_iter().enumerate() {
+            let m: Vec<SampleMetrics> = flat_metrics.by_ref().take(s.params.len()).collect();
+            let summary = CellSummary::of(&m);
+            sink(CellResult {
+                index: start + i as u64,
+                samples: s,
+                metrics: m,
+                summary,
+            })
+            .map_err(SweepStop::Sink)?;
+        }
+        start = end;
+    }
+    Ok(())
+}
