@@ -338,7 +338,7 @@ fn run_lanes<L: Lane, O: Observer<L>>(
                 dt,
                 steps,
                 sim.capsize_threshold,
-                |u| a.omega_for(u),
+                |u| a.omega_for(u).min(a.omega_max),
                 (x[0].extract(i), x[1].extract(i)),
             )
         })
