@@ -1,1 +1,452 @@
-fn main() {}
+//! `rollcli`: Monte Carlo robustness studies of an unbalanced-mass roll stabilizer.
+//!
+//! Exit codes: 0 success, 1 runtime failure (I/O, disk full), 2 bad input (usage or
+//! study file; nothing is written), 130 interrupted (nothing is written).
+
+mod config;
+mod output;
+mod progress;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::{Args, Parser, Subcommand};
+use rayon::prelude::*;
+use rollcore::sweep::{DEFAULT_SAMPLES_IN_FLIGHT, SweepStop};
+use rollcore::{SampleMetrics, Study, SweepOptions, run_cells, simulate_recorded};
+
+use crate::output::csv::{CsvOut, samples_header, summary_header, summary_row, write_sample_rows};
+use crate::output::json::{RunInfo, config_hash, write_run};
+use crate::output::mcap::{RecordedRun, write_mcap};
+
+/// Monte Carlo robustness studies of an active ship-roll stabilizer driven by unbalanced
+/// rotating masses: how often it settles the ship, how fast, how often its actuator
+/// saturates, and how often the ship capsizes anyway.
+#[derive(Parser)]
+#[command(name = "rollcli", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a study: every cell of the grid × its Monte Carlo samples, in parallel.
+    ///
+    /// Writes summary.csv (one row per cell), run.json, and on request samples.csv and
+    /// trajectories.mcap (each cell's worst sample) into the output directory.
+    Sweep(SweepArgs),
+    /// Replay one sample of a study exactly, optionally recording its trajectory.
+    ///
+    /// Prints the sample's parameters and metrics as JSON; they equal its row of
+    /// samples.csv.
+    Simulate(SimulateArgs),
+    /// Check a study file and print its size without running it.
+    Validate(ValidateArgs),
+}
+
+#[derive(Args)]
+struct StudyArgs {
+    /// The study file (TOML); see examples/ for annotated studies.
+    config: PathBuf,
+    /// Override a parameter, e.g. --set wave.omega=0.8 --set 'gains.0.k1=4'.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    #[command(flatten)]
+    study: StudyArgs,
+    /// Output directory [default: the study file's name without extension].
+    #[arg(short, long, value_name = "DIR")]
+    output: Option<PathBuf>,
+    /// Worker threads [default: all cores].
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    threads: Option<u16>,
+    /// Also write samples.csv (same as output.samples = true).
+    #[arg(long)]
+    samples: bool,
+    /// Also write trajectories.mcap (same as output.trajectories = true).
+    #[arg(long)]
+    trajectories: bool,
+    /// Replace the outputs of an earlier sweep in the directory.
+    #[arg(long)]
+    force: bool,
+    /// No progress bar and no closing summary on stderr.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    #[command(flatten)]
+    study: StudyArgs,
+    /// Cell index (row of summary.csv).
+    #[arg(long, default_value_t = 0)]
+    cell: u64,
+    /// Sample index within the cell.
+    #[arg(long, default_value_t = 0)]
+    sample: u64,
+    /// Write the trajectory as CSV.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Write the trajectory as MCAP (open it in Foxglove).
+    #[arg(long, value_name = "FILE")]
+    mcap: Option<PathBuf>,
+    /// Keep every n-th sample point [default: output.record_every of the study].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    every: Option<u64>,
+}
+
+#[derive(Args)]
+struct ValidateArgs {
+    #[command(flatten)]
+    study: StudyArgs,
+}
+
+/// An error with the exit code it deserves.
+enum Failure {
+    Input(anyhow::Error),
+    Runtime(anyhow::Error),
+    Interrupted,
+}
+
+impl From<config::ConfigError> for Failure {
+    fn from(e: config::ConfigError) -> Self {
+        Failure::Input(e.into())
+    }
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::Runtime(e)
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Sweep(a) => sweep(a),
+        Command::Simulate(a) => simulate(a),
+        Command::Validate(a) => validate(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Runtime(e)) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+        Err(Failure::Interrupted) => {
+            eprintln!("interrupted: the sweep stopped and wrote no output file");
+            ExitCode::from(130)
+        }
+    }
+}
+
+fn default_output(config: &Path) -> PathBuf {
+    PathBuf::from(config.file_stem().unwrap_or_else(|| "sweep".as_ref()))
+}
+
+fn sweep(a: SweepArgs) -> Result<(), Failure> {
+    let study = config::load(&a.study.config, &a.study.set)?;
+    let out = a
+        .output
+        .clone()
+        .unwrap_or_else(|| default_output(&a.study.config));
+    let want_samples = a.samples || study.spec().output.samples;
+    let want_mcap = a.trajectories || study.spec().output.trajectories;
+    if !a.force && out.join("run.json").exists() {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "{} already holds a finished sweep (run.json); pass --force to replace it or -o to choose another directory",
+            out.display()
+        )));
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.map_or(0, usize::from))
+        .build()
+        .context("cannot start the worker threads")?;
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("cannot create the output directory {}", out.display()))?;
+
+    let cancel = Arc::new(AtomicBool::new(false));
+    let flag = Arc::clone(&cancel);
+    // A second handler cannot be installed (e.g. in tests); the sweep then simply runs.
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+
+    let mut summary = CsvOut::create(&out.join("summary.csv"), &summary_header(&study))?;
+    let mut samples = if want_samples {
+        Some(CsvOut::create(
+            &out.join("samples.csv"),
+            &samples_header(&study),
+        )?)
+    } else {
+        None
+    };
+    let total = study.sample_steps();
+    let bar = progress::bar(total.min(u64::MAX as f64) as u64, a.quiet);
+    let (mut capsized, mut diverged) = (0u64, 0u64);
+    let mut worst: Vec<(u64, usize, SampleMetrics)> = Vec::new();
+    let started = Instant::now();
+    let progress = |n: u64| bar.inc(n);
+    let opts = SweepOptions {
+        samples_in_flight: DEFAULT_SAMPLES_IN_FLIGHT,
+        cancel: Some(&cancel),
+        progress: &progress,
+    };
+    let result = pool.install(|| {
+        run_cells(
+            &study,
+            0..study.n_cells(),
+            opts,
+            |r| -> anyhow::Result<()> {
+                capsized += r.summary.capsized;
+                diverged += r.summary.diverged;
+                summary.row(&summary_row(&study, &r))?;
+                if let Some(s) = samples.as_mut() {
+                    write_sample_rows(s, &study, &r)?;
+                }
+                if want_mcap && let Some(i) = rollcore::stats::worst_sample(&r.metrics) {
+                    worst.push((r.index, i, r.metrics[i]));
+                }
+                Ok(())
+            },
+        )
+    });
+    let wall = started.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    match result {
+        Ok(()) => {}
+        Err(SweepStop::Cancelled { .. }) => return Err(Failure::Interrupted),
+        Err(SweepStop::Sink(e)) => return Err(Failure::Runtime(e)),
+    }
+    summary.commit()?;
+    let mut outputs = vec!["summary.csv"];
+    if let Some(s) = samples {
+        s.commit()?;
+        outputs.push("samples.csv");
+    }
+    if want_mcap {
+        write_worst_trajectories(&study, &out.join("trajectories.mcap"), &worst, &pool)?;
+        outputs.push("trajectories.mcap");
+    }
+    let info = RunInfo {
+        tool: "rollcli",
+        version: env!("CARGO_PKG_VERSION"),
+        config_path: a.study.config.display().to_string(),
+        config_hash: config_hash(&study),
+        config: study.spec(),
+        seed: study.spec().seed,
+        cells: study.n_cells(),
+        samples_per_cell: study.samples(),
+        steps_per_sample: study.steps(),
+        axes: study.axes(),
+        sampled: study.dims(),
+        capsized,
+        diverged,
+        wall_seconds: wall,
+        sample_steps_per_second: total / wall.max(1e-9),
+        threads: pool.current_num_threads(),
+        outputs,
+    };
+    write_run(&out.join("run.json"), &info)?;
+    if !a.quiet {
+        eprintln!(
+            "{} cells x {} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads); {} capsized; wrote {}",
+            study.n_cells(),
+            study.samples(),
+            study.steps(),
+            wall,
+            info.sample_steps_per_second,
+            info.threads,
+            capsized,
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Re-simulates each cell's worst sample with recording and writes them as MCAP.
+fn write_worst_trajectories(
+    study: &Study,
+    path: &Path,
+    worst: &[(u64, usize, SampleMetrics)],
+    pool: &rayon::ThreadPool,
+) -> anyhow::Result<()> {
+    let every = study.spec().output.record_every;
+    let recorded: Vec<_> = pool.install(|| {
+        worst
+            .par_iter()
+            .map(|&(cell, i, m)| {
+                let p = study.cell_samples(cell).params[i];
+                let (replayed, trajectory) = simulate_recorded(study.sim(), &p, every);
+                (replayed == m).then_some(trajectory).ok_or(cell)
+            })
+            .collect()
+    });
+    let mut trajectories = Vec::with_capacity(recorded.len());
+    for r in recorded {
+        match r {
+            Ok(t) => trajectories.push(t),
+            Err(cell) => bail!(
+                "internal error: the replay of cell {cell}'s worst sample differs from the sweep"
+            ),
+        }
+    }
+    let names: Vec<Vec<(&str, f64)>> = worst
+        .iter()
+        .map(|&(cell, _, _)| {
+            let c = study.cell(cell);
+            study
+                .axes()
+                .iter()
+                .map(|a| a.key)
+                .zip(study.cell_values(&c))
+                .collect()
+        })
+        .collect();
+    let runs: Vec<RecordedRun<'_>> = worst
+        .iter()
+        .zip(&trajectories)
+        .zip(&names)
+        .map(|((&(cell, i, ref m), t), axis_values)| RecordedRun {
+            cell,
+            sample: i as u64,
+            gains: &study.gain_sets()[study.cell(cell).gains].name,
+            axis_values,
+            metrics: m,
+            trajectory: t,
+        })
+        .collect();
+    write_mcap(path, &runs)
+}
+
+fn simulate(a: SimulateArgs) -> Result<(), Failure> {
+    let study = config::load(&a.study.config, &a.study.set)?;
+    if a.cell >= study.n_cells() {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "--cell {} is out of range: the study has {} cells (0..{})",
+            a.cell,
+            study.n_cells(),
+            study.n_cells()
+        )));
+    }
+    if a.sample >= study.samples() {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "--sample {} is out of range: each cell has {} samples",
+            a.sample,
+            study.samples()
+        )));
+    }
+    let params = study.cell_samples(a.cell).params[a.sample as usize];
+    let every = a.every.unwrap_or(study.spec().output.record_every);
+    let (metrics, trajectory) = simulate_recorded(study.sim(), &params, every);
+    if let Some(path) = &a.csv {
+        output::write_atomically(path, |w| {
+            let mut c = csv::Writer::from_writer(w);
+            c.write_record([
+                "t",
+                "alpha",
+                "rate",
+                "moment",
+                "u_cmd",
+                "u",
+                "omega",
+                "sign_a",
+                "saturated",
+            ])?;
+            for i in 0..trajectory.len() {
+                let n = output::num;
+                c.write_record([
+                    n(trajectory.t[i]),
+                    n(trajectory.alpha[i]),
+                    n(trajectory.rate[i]),
+                    n(trajectory.moment[i]),
+                    n(trajectory.u_cmd[i]),
+                    n(trajectory.u[i]),
+                    n(trajectory.omega[i]),
+                    n(trajectory.sign_a[i]),
+                    trajectory.saturated[i].to_string(),
+                ])?;
+            }
+            c.flush()?;
+            Ok(())
+        })?;
+    }
+    if let Some(path) = &a.mcap {
+        let cell = study.cell(a.cell);
+        let axis_values: Vec<(&str, f64)> = study
+            .axes()
+            .iter()
+            .map(|x| x.key)
+            .zip(study.cell_values(&cell))
+            .collect();
+        let run = RecordedRun {
+            cell: a.cell,
+            sample: a.sample,
+            gains: &study.gain_sets()[cell.gains].name,
+            axis_values: &axis_values,
+            metrics: &metrics,
+            trajectory: &trajectory,
+        };
+        write_mcap(path, &[run])?;
+    }
+    let report = serde_json::json!({ "cell": a.cell, "sample": a.sample, "params": params, "metrics": metrics });
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&report).context("cannot format the report")?
+    );
+    Ok(())
+}
+
+fn validate(a: ValidateArgs) -> Result<(), Failure> {
+    let study = config::load(&a.study.config, &a.study.set)?;
+    let total = study.n_cells() as f64 * study.samples() as f64;
+    let in_flight = total.min(study.samples().max(DEFAULT_SAMPLES_IN_FLIGHT as u64) as f64);
+    let per_sample = std::mem::size_of::<rollcore::SampleParams>()
+        + 2 * std::mem::size_of::<SampleMetrics>()
+        + 8 * study.dims().len()
+        + 64;
+    let worst = if study.spec().output.trajectories {
+        study.n_cells() as f64 * 128.0
+    } else {
+        0.0
+    };
+    let mib = (in_flight * per_sample as f64 + worst) / (1024.0 * 1024.0);
+    println!("{}: valid", a.study.config.display());
+    println!("cells:              {}", study.n_cells());
+    println!("  gain sets:        {}", study.gain_sets().len());
+    for axis in study.axes() {
+        println!(
+            "  {:<17} {} values",
+            format!("{}:", axis.key),
+            axis.values.len()
+        );
+    }
+    println!(
+        "samples per cell:   {} ({:?} design)",
+        study.samples(),
+        study.spec().design
+    );
+    println!(
+        "sampled parameters: {}",
+        if study.dims().is_empty() {
+            "none".to_string()
+        } else {
+            study.dims().join(", ")
+        }
+    );
+    println!("total samples:      {total}");
+    println!("steps per sample:   {}", study.steps());
+    println!("total sample-steps: {:.4e}", study.sample_steps());
+    println!("memory needed:      about {mib:.1} MiB ({in_flight} samples in flight)");
+    Ok(())
+}

@@ -1,0 +1,65 @@
+//! `run.json`: what was run, with what, and how fast.
+
+use std::path::Path;
+
+use rollcore::Study;
+use serde::Serialize;
+
+use super::write_atomically;
+
+/// Metadata of a finished sweep.
+#[derive(Debug, Serialize)]
+pub struct RunInfo<'a> {
+    /// Always "rollcli".
+    pub tool: &'static str,
+    /// Version of rollcli (and rollcore, released together).
+    pub version: &'static str,
+    /// The study file as given.
+    pub config_path: String,
+    /// FNV-1a 64 hash of the resolved study, as 16 hex digits.
+    pub config_hash: String,
+    /// The fully resolved study (every default filled in).
+    pub config: &'a rollcore::StudySpec,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// Number of cells.
+    pub cells: u64,
+    /// Samples per cell.
+    pub samples_per_cell: u64,
+    /// RK4 steps per sample.
+    pub steps_per_sample: u64,
+    /// Grid axes after the gain set.
+    pub axes: &'a [rollcore::study::Axis],
+    /// Parameters drawn per sample.
+    pub sampled: Vec<&'static str>,
+    /// Capsized samples over the whole study.
+    pub capsized: u64,
+    /// Diverged samples over the whole study.
+    pub diverged: u64,
+    /// Wall time of the sweep in seconds.
+    pub wall_seconds: f64,
+    /// cells × samples × steps / wall seconds.
+    pub sample_steps_per_second: f64,
+    /// Worker threads.
+    pub threads: usize,
+    /// Files written beside this one.
+    pub outputs: Vec<&'static str>,
+}
+
+/// FNV-1a hash of the study's canonical JSON form.
+pub fn config_hash(study: &Study) -> String {
+    let text = serde_json::to_string(study.spec()).unwrap_or_default();
+    let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    });
+    format!("{h:016x}")
+}
+
+/// Writes `run.json` atomically.
+pub fn write_run(path: &Path, info: &RunInfo<'_>) -> anyhow::Result<()> {
+    write_atomically(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, info)?;
+        std::io::Write::write_all(w, b"\n")?;
+        Ok(())
+    })
+}
