@@ -16,6 +16,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use clap::{Args, Parser, Subcommand};
 use rayon::prelude::*;
+use rollcore::engine::Isa;
 use rollcore::sweep::{DEFAULT_SAMPLES_IN_FLIGHT, SweepStop};
 use rollcore::{SampleMetrics, Study, SweepOptions, run_cells, simulate_recorded};
 
@@ -80,6 +81,22 @@ struct SweepArgs {
     /// No progress bar and no closing summary on stderr.
     #[arg(short, long)]
     quiet: bool,
+    /// Instruction set of the kernel [default: the widest this CPU has]. Every choice
+    /// gives bit-identical results; this exists to check that.
+    #[arg(long, value_parser = parse_isa, value_name = "scalar|baseline|avx2|avx512")]
+    isa: Option<Isa>,
+}
+
+fn parse_isa(s: &str) -> Result<Isa, String> {
+    let isa = Isa::ALL
+        .into_iter()
+        .find(|i| i.name() == s)
+        .ok_or_else(|| format!("expected one of scalar, baseline, avx2, avx512, not `{s}`"))?;
+    if isa.is_available() {
+        Ok(isa)
+    } else {
+        Err(format!("this CPU cannot run {s}"))
+    }
 }
 
 #[derive(Args)]
@@ -197,10 +214,12 @@ fn sweep(a: SweepArgs) -> Result<(), Failure> {
     let mut worst: Vec<(u64, usize, SampleMetrics)> = Vec::new();
     let started = Instant::now();
     let progress = |n: u64| bar.inc(n);
+    let isa = a.isa.unwrap_or_else(Isa::detect);
     let opts = SweepOptions {
         samples_in_flight: DEFAULT_SAMPLES_IN_FLIGHT,
         cancel: Some(&cancel),
         progress: &progress,
+        isa,
     };
     let result = pool.install(|| {
         run_cells(
@@ -255,18 +274,20 @@ fn sweep(a: SweepArgs) -> Result<(), Failure> {
         wall_seconds: wall,
         sample_steps_per_second: total / wall.max(1e-9),
         threads: pool.current_num_threads(),
+        isa: isa.name(),
         outputs,
     };
     write_run(&out.join("run.json"), &info)?;
     if !a.quiet {
         eprintln!(
-            "{} cells x {} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads); {} capsized; wrote {}",
+            "{} cells x {} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads, {}); {} capsized; wrote {}",
             study.n_cells(),
             study.samples(),
             study.steps(),
             wall,
             info.sample_steps_per_second,
             info.threads,
+            info.isa,
             capsized,
             out.display()
         );

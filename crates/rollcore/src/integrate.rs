@@ -7,21 +7,35 @@ use crate::lane::Lane;
 /// Roll state (α, α') of one lane of samples.
 pub type State<L> = SVector<L, 2>;
 
-/// One classical RK4 step of size `h` for x' = f(stage, x).
+/// The right-hand side x' = f(stage, x) of an ODE, evaluated at the RK4 stages.
 ///
-/// `f` receives the stage index (0: t, 1 and 2: t + h/2, 3: t + h) so that the caller can
-/// supply time-dependent inputs without recomputing them. Global error is O(h⁴).
+/// `stage` is 0 at t, 1 and 2 at t + h/2, 3 at t + h, so time-dependent inputs can be
+/// precomputed once per step. A struct implementing this (rather than a closure) is
+/// inlined into the instruction-set-specific kernels of [`crate::engine`].
+pub trait Derivative<L, const N: usize> {
+    /// x' at stage `stage` and state `x`.
+    fn derivative(&mut self, stage: usize, x: &SVector<L, N>) -> SVector<L, N>;
+}
+
+impl<L, const N: usize, F: FnMut(usize, &SVector<L, N>) -> SVector<L, N>> Derivative<L, N> for F {
+    #[inline(always)]
+    fn derivative(&mut self, stage: usize, x: &SVector<L, N>) -> SVector<L, N> {
+        self(stage, x)
+    }
+}
+
+/// One classical RK4 step of size `h` for x' = f(stage, x). Global error is O(h⁴).
 #[inline(always)]
 pub fn rk4_step<L: Lane, const N: usize>(
     x: &SVector<L, N>,
     h: L,
-    mut f: impl FnMut(usize, &SVector<L, N>) -> SVector<L, N>,
+    f: &mut impl Derivative<L, N>,
 ) -> SVector<L, N> {
     let half = h * L::splat(0.5);
-    let k1 = f(0, x);
-    let k2 = f(1, &(x + k1 * half));
-    let k3 = f(2, &(x + k2 * half));
-    let k4 = f(3, &(x + k3 * h));
+    let k1 = f.derivative(0, x);
+    let k2 = f.derivative(1, &(x + k1 * half));
+    let k3 = f.derivative(2, &(x + k2 * half));
+    let k4 = f.derivative(3, &(x + k3 * h));
     let two = L::splat(2.0);
     x + (k1 + k2 * two + k3 * two + k4) * (h / L::splat(6.0))
 }
@@ -35,7 +49,7 @@ mod tests {
         let steps = (2.0 / h).round() as usize;
         let mut x = SVector::<f64, 1>::new(1.0);
         for _ in 0..steps {
-            x = rk4_step(&x, h, |_, y| -y);
+            x = rk4_step(&x, h, &mut |_, y: &SVector<f64, 1>| -y);
         }
         (x[0] - (-2.0f64).exp()).abs()
     }

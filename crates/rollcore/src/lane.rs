@@ -1,14 +1,72 @@
 //! The lane abstraction: the hot loop is written once for any SIMD width.
 //!
-//! A [`Lane`] is `f64` (one sample) or a SIMD vector of `f64` such as simba's
-//! `WideF64x4` (four samples advanced together). Every operation the kernel uses is an
-//! IEEE-754 lane-wise operation (add, mul, div, sqrt, min, max, abs, select) with no
-//! fused multiply-add, so all lane types give bit-identical results for the same sample.
+//! A [`Lane`] is `f64` (one sample) or [`F64s<N>`], N samples advanced together. Its
+//! operations are lane-wise IEEE-754 add, sub, mul, div, min, max, abs, compare and
+//! select, with no fused multiply-add, so every lane type gives the same bits for the
+//! same sample. `F64s<N>` is a plain array whose loops LLVM turns into the widest
+//! vectors of the function it is inlined into: the dispatcher in [`crate::engine`]
+//! compiles the kernel once per instruction set and picks one at run time.
 
-use simba::simd::SimdRealField;
+use std::fmt::Debug;
+use std::ops::{
+    Add, AddAssign, BitAnd, BitOr, Div, DivAssign, Mul, MulAssign, Neg, Not, Sub, SubAssign,
+};
+
+/// A per-lane boolean.
+pub trait Mask:
+    Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self> + Send + Sync
+{
+    /// Lane `i`.
+    fn test(self, i: usize) -> bool;
+    /// True if any lane is set.
+    fn any(self) -> bool;
+}
 
 /// A SIMD (or scalar) lane of `f64` values, one per Monte Carlo sample.
-pub trait Lane: SimdRealField<Element = f64> + Copy + Send + Sync + 'static {
+pub trait Lane:
+    Copy
+    + Debug
+    + PartialEq
+    + Send
+    + Sync
+    + 'static
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+    + DivAssign
+{
+    /// The lane-wise boolean.
+    type Mask: Mask;
+    /// Number of samples in a lane.
+    const LANES: usize;
+    /// All lanes equal to `v`.
+    fn splat(v: f64) -> Self;
+    /// Lane `i`.
+    fn extract(&self, i: usize) -> f64;
+    /// Sets lane `i`.
+    fn replace(&mut self, i: usize, v: f64);
+    /// Lane-wise `if self < o { self } else { o }` (x86 `minpd` semantics).
+    fn simd_min(self, o: Self) -> Self;
+    /// Lane-wise `if self > o { self } else { o }` (x86 `maxpd` semantics).
+    fn simd_max(self, o: Self) -> Self;
+    /// Lane-wise |x| (clears the sign bit).
+    fn simd_abs(self) -> Self;
+    /// Lane-wise `<`.
+    fn simd_lt(self, o: Self) -> Self::Mask;
+    /// Lane-wise `<=`.
+    fn simd_le(self, o: Self) -> Self::Mask;
+    /// Lane-wise `>`.
+    fn simd_gt(self, o: Self) -> Self::Mask;
+    /// Lane-wise `>=`.
+    fn simd_ge(self, o: Self) -> Self::Mask;
+    /// Lane-wise `if m { self } else { other }`.
+    fn select(self, m: Self::Mask, other: Self) -> Self;
+
     /// Builds a lane from per-lane values; `f(i)` gives lane `i`.
     #[inline]
     fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
@@ -18,15 +76,233 @@ pub trait Lane: SimdRealField<Element = f64> + Copy + Send + Sync + 'static {
         }
         v
     }
+}
 
-    /// Applies a scalar function lane by lane (used only off the per-step path).
-    #[inline]
-    fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        Self::from_fn(|i| f(self.extract(i)))
+impl Mask for bool {
+    #[inline(always)]
+    fn test(self, _: usize) -> bool {
+        self
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self
     }
 }
 
-impl<T> Lane for T where T: SimdRealField<Element = f64> + Copy + Send + Sync + 'static {}
+impl Lane for f64 {
+    type Mask = bool;
+    const LANES: usize = 1;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn extract(&self, _: usize) -> f64 {
+        *self
+    }
+    #[inline(always)]
+    fn replace(&mut self, _: usize, v: f64) {
+        *self = v;
+    }
+    #[inline(always)]
+    fn simd_min(self, o: Self) -> Self {
+        if self < o { self } else { o }
+    }
+    #[inline(always)]
+    fn simd_max(self, o: Self) -> Self {
+        if self > o { self } else { o }
+    }
+    #[inline(always)]
+    fn simd_abs(self) -> Self {
+        self.abs()
+    }
+    #[inline(always)]
+    fn simd_lt(self, o: Self) -> bool {
+        self < o
+    }
+    #[inline(always)]
+    fn simd_le(self, o: Self) -> bool {
+        self <= o
+    }
+    #[inline(always)]
+    fn simd_gt(self, o: Self) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn simd_ge(self, o: Self) -> bool {
+        self >= o
+    }
+    #[inline(always)]
+    fn select(self, m: bool, other: Self) -> Self {
+        if m { self } else { other }
+    }
+}
 
-/// The 4-wide lane type (AVX2 registers when the target has them).
-pub type F64x4 = simba::simd::WideF64x4;
+/// N samples side by side; LLVM vectorizes its lane loops for the target at hand.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(64))]
+pub struct F64s<const N: usize>(pub [f64; N]);
+
+/// The mask of [`F64s<N>`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Bools<const N: usize>(pub [bool; N]);
+
+macro_rules! lanewise {
+    ($t:ident, $tr:ident, $f:ident, $op:tt, $tra:ident, $fa:ident) => {
+        impl<const N: usize> $tr for $t<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                let mut r = self.0;
+                for i in 0..N {
+                    r[i] = self.0[i] $op o.0[i];
+                }
+                $t(r)
+            }
+        }
+        impl<const N: usize> $tra for $t<N> {
+            #[inline(always)]
+            fn $fa(&mut self, o: Self) {
+                *self = *self $op o;
+            }
+        }
+    };
+}
+
+lanewise!(F64s, Add, add, +, AddAssign, add_assign);
+lanewise!(F64s, Sub, sub, -, SubAssign, sub_assign);
+lanewise!(F64s, Mul, mul, *, MulAssign, mul_assign);
+lanewise!(F64s, Div, div, /, DivAssign, div_assign);
+
+impl<const N: usize> Neg for F64s<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        let mut r = self.0;
+        for x in &mut r {
+            *x = -*x;
+        }
+        F64s(r)
+    }
+}
+
+macro_rules! maskwise {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const N: usize> $tr for Bools<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                let mut r = self.0;
+                for i in 0..N {
+                    r[i] = self.0[i] $op o.0[i];
+                }
+                Bools(r)
+            }
+        }
+    };
+}
+
+maskwise!(BitAnd, bitand, &);
+maskwise!(BitOr, bitor, |);
+
+impl<const N: usize> Not for Bools<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn not(self) -> Self {
+        let mut r = self.0;
+        for x in &mut r {
+            *x = !*x;
+        }
+        Bools(r)
+    }
+}
+
+impl<const N: usize> Mask for Bools<N> {
+    #[inline(always)]
+    fn test(self, i: usize) -> bool {
+        self.0[i]
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.0.iter().fold(false, |a, &b| a | b)
+    }
+}
+
+macro_rules! compare {
+    ($f:ident, $op:tt) => {
+        #[inline(always)]
+        fn $f(self, o: Self) -> Bools<N> {
+            let mut r = [false; N];
+            for i in 0..N {
+                r[i] = self.0[i] $op o.0[i];
+            }
+            Bools(r)
+        }
+    };
+}
+
+impl<const N: usize> Lane for F64s<N> {
+    type Mask = Bools<N>;
+    const LANES: usize = N;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        F64s([v; N])
+    }
+    #[inline(always)]
+    fn extract(&self, i: usize) -> f64 {
+        self.0[i]
+    }
+    #[inline(always)]
+    fn replace(&mut self, i: usize, v: f64) {
+        self.0[i] = v;
+    }
+    #[inline(always)]
+    fn simd_min(self, o: Self) -> Self {
+        let mut r = self.0;
+        for i in 0..N {
+            r[i] = if self.0[i] < o.0[i] {
+                self.0[i]
+            } else {
+                o.0[i]
+            };
+        }
+        F64s(r)
+    }
+    #[inline(always)]
+    fn simd_max(self, o: Self) -> Self {
+        let mut r = self.0;
+        for i in 0..N {
+            r[i] = if self.0[i] > o.0[i] {
+                self.0[i]
+            } else {
+                o.0[i]
+            };
+        }
+        F64s(r)
+    }
+    #[inline(always)]
+    fn simd_abs(self) -> Self {
+        let mut r = self.0;
+        for x in &mut r {
+            *x = x.abs();
+        }
+        F64s(r)
+    }
+    compare!(simd_lt, <);
+    compare!(simd_le, <=);
+    compare!(simd_gt, >);
+    compare!(simd_ge, >=);
+    #[inline(always)]
+    fn select(self, m: Bools<N>, other: Self) -> Self {
+        let mut r = self.0;
+        for i in 0..N {
+            r[i] = if m.0[i] { self.0[i] } else { other.0[i] };
+        }
+        F64s(r)
+    }
+}
+
+/// Four samples per lane.
+pub type F64x4 = F64s<4>;
+/// Eight samples per lane.
+pub type F64x8 = F64s<8>;

@@ -27,6 +27,7 @@
 pub mod actuator;
 pub mod controller;
 pub mod dist;
+pub mod engine;
 pub mod error;
 pub mod integrate;
 pub mod lane;

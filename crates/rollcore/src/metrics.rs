@@ -1,7 +1,7 @@
 //! Online per-sample metrics in O(1) memory: settling, capsize, peaks, saturation.
 
+use crate::lane::Mask;
 use serde::{Deserialize, Serialize};
-use simba::simd::SimdBool;
 
 use crate::error::{ParamError, check_above};
 use crate::lane::Lane;
@@ -75,12 +75,12 @@ pub struct SampleMetrics {
 }
 
 /// Lane `i` of a mask.
-fn bit<M: SimdBool>(m: M, i: usize) -> bool {
-    (m.bitmask() >> i) & 1 == 1
+fn bit<M: Mask>(m: M, i: usize) -> bool {
+    m.test(i)
 }
 
 #[inline(always)]
-fn ones<L: Lane>(m: L::SimdBool) -> L {
+fn ones<L: Lane>(m: L::Mask) -> L {
     L::splat(1.0).select(m, L::splat(0.0))
 }
 
@@ -88,22 +88,21 @@ fn ones<L: Lane>(m: L::SimdBool) -> L {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct MetricsLanes<L: Lane> {
     band: L,
-    inside: L::SimdBool,
-    crossed: L::SimdBool,
+    inside: L::Mask,
+    crossed: L::Mask,
     cross_n: L,
     cross_prev: L,
     cross_now: L,
     prev_abs: L,
     peak_abs: L,
     sum_sq: L,
-    points: L,
     sat_steps: L,
     episodes: L,
-    sat_prev: L::SimdBool,
+    sat_prev: L::Mask,
     peak_u: L,
     effort: L,
-    pub(crate) stopped: L::SimdBool,
-    capsized: L::SimdBool,
+    pub(crate) stopped: L::Mask,
+    capsized: L::Mask,
     stop_n: L,
     stop_prev: L,
     stop_now: L,
@@ -124,7 +123,6 @@ impl<L: Lane> MetricsLanes<L> {
             prev_abs: a,
             peak_abs: a,
             sum_sq: alpha0 * alpha0,
-            points: L::splat(1.0),
             sat_steps: L::splat(0.0),
             episodes: L::splat(0.0),
             sat_prev: f,
@@ -141,13 +139,7 @@ impl<L: Lane> MetricsLanes<L> {
     /// Records the actuator during step `n` (lanes `live`): saturation of the command at
     /// the step's start, |u| there, and the step's ∫u² dt.
     #[inline(always)]
-    pub(crate) fn actuation(
-        &mut self,
-        live: L::SimdBool,
-        saturated: L::SimdBool,
-        abs_u: L,
-        effort: L,
-    ) {
+    pub(crate) fn actuation(&mut self, live: L::Mask, saturated: L::Mask, abs_u: L, effort: L) {
         let sat = saturated & live;
         self.sat_steps += ones::<L>(sat);
         self.episodes += ones::<L>(sat & !self.sat_prev);
@@ -158,32 +150,27 @@ impl<L: Lane> MetricsLanes<L> {
     }
 
     /// Records sample point n + 1 (lanes `live`) with roll angle `alpha`.
+    ///
+    /// A stopped lane keeps its last state, so it cannot enter the band or raise its peak
+    /// again: only the running sums need the `live` mask.
     #[inline(always)]
-    pub(crate) fn point(&mut self, n: L, live: L::SimdBool, alpha: L) {
+    pub(crate) fn point(&mut self, n: L, live: L::Mask, alpha: L) {
         let a = alpha.simd_abs();
         let inside = a.simd_le(self.band);
-        let entering = inside & !self.inside & live;
+        let entering = inside & !self.inside;
         self.cross_n = n.select(entering, self.cross_n);
         self.cross_prev = self.prev_abs.select(entering, self.cross_prev);
         self.cross_now = a.select(entering, self.cross_now);
         self.crossed = self.crossed | entering;
         self.inside = inside;
-        self.prev_abs = a.select(live, self.prev_abs);
-        self.peak_abs = self.peak_abs.simd_max(a.select(live, L::splat(0.0)));
+        self.prev_abs = a;
+        self.peak_abs = self.peak_abs.simd_max(a);
         self.sum_sq += (alpha * alpha).select(live, L::splat(0.0));
-        self.points += ones::<L>(live);
     }
 
     /// Marks lanes `stopping` as stopped in step `n`, from α = `prev` to α = `now`.
     #[inline(always)]
-    pub(crate) fn stop(
-        &mut self,
-        n: L,
-        stopping: L::SimdBool,
-        capsized: L::SimdBool,
-        prev: L,
-        now: L,
-    ) {
+    pub(crate) fn stop(&mut self, n: L, stopping: L::Mask, capsized: L::Mask, prev: L, now: L) {
         self.stopped = self.stopped | stopping;
         self.capsized = self.capsized | (capsized & stopping);
         self.stop_n = n.select(stopping, self.stop_n);
@@ -244,7 +231,14 @@ impl<L: Lane> MetricsLanes<L> {
             settled,
             settling_time,
             peak_abs_alpha: self.peak_abs.extract(i),
-            rms_alpha: (self.sum_sq.extract(i) / self.points.extract(i)).sqrt(),
+            // Sample points 0..=n of a run that stopped in step n (its last point is n).
+            rms_alpha: (self.sum_sq.extract(i)
+                / (if stopped {
+                    stop_n + 1.0
+                } else {
+                    steps as f64 + 1.0
+                }))
+            .sqrt(),
             saturated_fraction: self.sat_steps.extract(i) / steps_run,
             saturation_episodes: self.episodes.extract(i) as u32,
             peak_omega: omega_of(self.peak_u.extract(i)),

@@ -1,17 +1,17 @@
 //! The simulation kernel: plant (14), wave, controller (15), actuator (18)–(20), RK4 and
 //! metrics for a batch of samples advanced together on SIMD lanes.
 
+use crate::lane::Mask;
 use serde::{Deserialize, Serialize};
-use simba::simd::SimdBool;
 
 use crate::actuator::{UnbalancedMassActuator, saturate};
 use crate::controller::{ControlMode, Gains, paper_law};
 use crate::error::{ParamError, check_above, check_within};
-use crate::integrate::{State, rk4_step};
+use crate::integrate::{Derivative, State, rk4_step};
 use crate::lane::Lane;
 use crate::metrics::{MetricsLanes, SampleMetrics, SettlingBand};
 use crate::plant::{EscapePlant, InitialState};
-use crate::wave::{ANCHOR_STEPS, RampLanes, RegularWave, WaveRotor};
+use crate::wave::{RegularWave, WaveLanes};
 
 /// |α| or |α'| beyond this (or NaN) stops a sample as diverged: α² stays finite.
 pub const DIVERGENCE_LIMIT: f64 = 1e100;
@@ -167,10 +167,46 @@ impl<L: Lane> Observer<L> for NoObserver {
     fn point(&mut self, _: u64, _: &PointLanes<L>) {}
 }
 
+/// The closed loop at one step: plant (14) driven by the wave and by the actuator's
+/// response to the controller (15), stage by stage.
+struct ClosedLoop<L: Lane> {
+    beta: L,
+    k1: L,
+    k2: L,
+    u_max: L,
+    /// True wave moment at the four stages.
+    w: [L; 4],
+    /// The controller's estimate of it.
+    e: [L; 4],
+    continuous: bool,
+    /// Command at stage 0 (or the held command).
+    cmd0: L,
+    /// Delivered torque at each stage.
+    u: [L; 4],
+}
+
+impl<L: Lane> Derivative<L, 2> for ClosedLoop<L> {
+    #[inline(always)]
+    fn derivative(&mut self, stage: usize, y: &State<L>) -> State<L> {
+        if self.continuous {
+            let c = paper_law(self.k1, self.k2, y[0], y[1], self.e[stage]);
+            if stage == 0 {
+                self.cmd0 = c;
+            }
+            self.u[stage] = saturate(c, self.u_max);
+        }
+        State::new(
+            y[1],
+            EscapePlant::acceleration(self.beta, y[0], y[1], self.w[stage], self.u[stage]),
+        )
+    }
+}
+
 /// Simulates `params` in batches of `L::LANES` samples; one [`SampleMetrics`] each.
 ///
 /// The result for a sample does not depend on `L` or on its batch neighbours: lanes are
 /// independent and every operation is lane-wise IEEE arithmetic.
+#[inline(always)]
 pub fn simulate_batch<L: Lane>(sim: &SimSettings, params: &[SampleParams]) -> Vec<SampleMetrics> {
     let mut out = Vec::with_capacity(params.len());
     for chunk in params.chunks(L::LANES) {
@@ -195,6 +231,7 @@ fn pack<L: Lane>(p: &[SampleParams], f: impl Fn(&SampleParams) -> f64) -> L {
 }
 
 /// The kernel: advances up to `L::LANES` samples from t = 0 to the end or their stop.
+#[inline(always)]
 fn run_lanes<L: Lane, O: Observer<L>>(
     sim: &SimSettings,
     p: &[SampleParams],
@@ -220,10 +257,10 @@ fn run_lanes<L: Lane, O: Observer<L>>(
 
     let waves: Vec<RegularWave> = padded.iter().map(|s| s.wave).collect();
     let estimates: Vec<RegularWave> = padded.iter().map(|s| s.estimate).collect();
-    let mut wave = WaveRotor::<L>::new(&waves, dt);
-    let mut est = WaveRotor::<L>::new(&estimates, dt);
-    let ramp = RampLanes::<L>::new(&waves);
-    let est_ramp = RampLanes::<L>::new(&estimates);
+    let mut wave = WaveLanes::<L>::new(&waves, dt);
+    let mut est = WaveLanes::<L>::new(&estimates, dt);
+    // With exact knowledge in every lane the estimate is the same computation: reuse it.
+    let exact = waves == estimates;
 
     let mut x: State<L> = State::new(pack(p, |s| s.initial.alpha), pack(p, |s| s.initial.rate));
     let mut m = MetricsLanes::new(band, x[0]);
@@ -235,28 +272,9 @@ fn run_lanes<L: Lane, O: Observer<L>>(
     let mut n: u64 = 0;
     while n < steps {
         let t = n as f64 * dt;
-        if n % ANCHOR_STEPS == 0 {
-            wave.anchor(t);
-            est.anchor(t);
-        }
         let live = !m.stopped;
-        // Wave moments (true and estimated) at t, t + h/2 and t + h.
-        let r = [ramp.at(t), ramp.at(t + 0.5 * dt), ramp.at(t + dt)];
-        let re = [
-            est_ramp.at(t),
-            est_ramp.at(t + 0.5 * dt),
-            est_ramp.at(t + dt),
-        ];
-        let w0 = wave.moment(r[0]);
-        let e0 = est.moment(re[0]);
-        wave.advance_half_step();
-        est.advance_half_step();
-        let w1 = wave.moment(r[1]);
-        let e1 = est.moment(re[1]);
-        wave.advance_half_step();
-        est.advance_half_step();
-        let w2 = wave.moment(r[2]);
-        let e2 = est.moment(re[2]);
+        let [w0, w1, w2] = wave.step(n, t);
+        let [e0, e1, e2] = if exact { [w0, w1, w2] } else { est.step(n, t) };
         let w = [w0, w1, w1, w2];
         let e = [e0, e1, e1, e2];
 
@@ -264,25 +282,19 @@ fn run_lanes<L: Lane, O: Observer<L>>(
             held_cmd = paper_law(k1, k2, x[0], x[1], e0);
             held_u = saturate(held_cmd, u_max);
         }
-        let mut cmd0 = held_cmd;
-        let mut u_stage = [held_u; 4];
-        let x_new = rk4_step(&x, h, |stage, y| {
-            let u = if continuous {
-                let c = paper_law(k1, k2, y[0], y[1], e[stage]);
-                if stage == 0 {
-                    cmd0 = c;
-                }
-                let u = saturate(c, u_max);
-                u_stage[stage] = u;
-                u
-            } else {
-                held_u
-            };
-            State::new(
-                y[1],
-                EscapePlant::acceleration(beta, y[0], y[1], w[stage], u),
-            )
-        });
+        let mut rhs = ClosedLoop {
+            beta,
+            k1,
+            k2,
+            u_max,
+            w,
+            e,
+            continuous,
+            cmd0: held_cmd,
+            u: [held_u; 4],
+        };
+        let x_new = rk4_step(&x, h, &mut rhs);
+        let (cmd0, u_stage) = (rhs.cmd0, rhs.u);
 
         obs.point(
             n,

@@ -6,9 +6,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
-use crate::lane::F64x4;
+use crate::engine::{self, Isa};
 use crate::metrics::SampleMetrics;
-use crate::simulate::simulate_batch;
 use crate::stats::CellSummary;
 use crate::study::{CellSamples, Study};
 
@@ -52,6 +51,8 @@ pub struct SweepOptions<'a> {
     pub cancel: Option<&'a AtomicBool>,
     /// Called from worker threads with the sample-steps just finished.
     pub progress: &'a (dyn Fn(u64) + Sync),
+    /// Instruction set of the kernel (every choice gives the same bits).
+    pub isa: Isa,
 }
 
 impl Default for SweepOptions<'_> {
@@ -60,6 +61,7 @@ impl Default for SweepOptions<'_> {
             samples_in_flight: DEFAULT_SAMPLES_IN_FLIGHT,
             cancel: None,
             progress: &|_| {},
+            isa: Isa::detect(),
         }
     }
 }
@@ -96,7 +98,7 @@ pub fn run_cells<E>(
                 if cancelled() {
                     return Vec::new();
                 }
-                let m = simulate_batch::<F64x4>(study.sim(), b);
+                let m = engine::simulate(opts.isa, study.sim(), b);
                 (opts.progress)(b.len() as u64 * steps);
                 m
             })

@@ -151,6 +151,65 @@ impl<L: Lane> WaveRotor<L> {
     pub fn moment(&self, ramp: L) -> L {
         self.amplitude * ramp * self.sin
     }
+
+    /// The wave moment F · sin(Ω t + φ0) once the ramp is complete.
+    #[inline(always)]
+    pub fn unramped_moment(&self) -> L {
+        self.amplitude * self.sin
+    }
+}
+
+/// A batch of waves with their ramps: the moments at t, t + dt/2 and t + dt, step by step.
+#[derive(Debug, Clone, Copy)]
+pub struct WaveLanes<L> {
+    rotor: WaveRotor<L>,
+    ramp: RampLanes<L>,
+    ramp_until: f64,
+    dt: f64,
+}
+
+impl<L: Lane> WaveLanes<L> {
+    /// Packs `waves` (one per lane) for steps of `dt`.
+    pub fn new(waves: &[RegularWave], dt: f64) -> Self {
+        let longest = waves[..L::LANES]
+            .iter()
+            .fold(0.0f64, |m, w| m.max(w.ramp_time));
+        Self {
+            rotor: WaveRotor::new(waves, dt),
+            ramp: RampLanes::new(waves),
+            // Past this time every lane's ramp factor is exactly 1: t · (1/T) rounds to
+            // at least 1 once t ≥ T (1 + 1e-9), so skipping the ramp changes no bit.
+            ramp_until: if longest > 0.0 {
+                longest * (1.0 + 1e-9) + dt
+            } else {
+                0.0
+            },
+            dt,
+        }
+    }
+
+    /// Moments at t, t + dt/2 and t + dt for step `n` (t = n dt); advances the rotor.
+    #[inline(always)]
+    pub fn step(&mut self, n: u64, t: f64) -> [L; 3] {
+        if n % ANCHOR_STEPS == 0 {
+            self.rotor.anchor(t);
+        }
+        let dt = self.dt;
+        if t < self.ramp_until {
+            let w0 = self.rotor.moment(self.ramp.at(t));
+            self.rotor.advance_half_step();
+            let w1 = self.rotor.moment(self.ramp.at(t + 0.5 * dt));
+            self.rotor.advance_half_step();
+            [w0, w1, self.rotor.moment(self.ramp.at(t + dt))]
+        } else {
+            // (F · 1) · sin = F · sin exactly: the same bits as the ramped formula.
+            let w0 = self.rotor.unramped_moment();
+            self.rotor.advance_half_step();
+            let w1 = self.rotor.unramped_moment();
+            self.rotor.advance_half_step();
+            [w0, w1, self.rotor.unramped_moment()]
+        }
+    }
 }
 
 #[cfg(test)]

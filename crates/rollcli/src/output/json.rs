@@ -42,6 +42,8 @@ pub struct RunInfo<'a> {
     pub sample_steps_per_second: f64,
     /// Worker threads.
     pub threads: usize,
+    /// Instruction set of the kernel.
+    pub isa: &'static str,
     /// Files written beside this one.
     pub outputs: Vec<&'static str>,
 }

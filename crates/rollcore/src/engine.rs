@@ -1,0 +1,138 @@
+//! The high-rate engine: the kernel compiled once per instruction set, chosen at run time.
+//!
+//! [`Isa::detect`] picks the widest instruction set the CPU has; every choice gives the
+//! same bits (the kernel uses no fused multiply-add and no per-lane libm), so results do
+//! not depend on the machine. A portable binary needs no `-C target-cpu`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::lane::F64s;
+use crate::metrics::SampleMetrics;
+use crate::simulate::{SampleParams, SimSettings, simulate_batch};
+
+/// An instruction set the kernel is compiled for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Isa {
+    /// One sample at a time, `f64` lanes (the reference path).
+    Scalar,
+    /// The target's baseline vectors (SSE2 on x86-64), 4 samples per lane group.
+    Baseline,
+    /// AVX2, 8 samples per lane group.
+    Avx2,
+    /// AVX-512F, 16 samples per lane group.
+    Avx512,
+}
+
+impl Isa {
+    /// Every instruction set, narrowest first.
+    pub const ALL: [Isa; 4] = [Isa::Scalar, Isa::Baseline, Isa::Avx2, Isa::Avx512];
+
+    /// Whether this CPU can run it.
+    pub fn is_available(self) -> bool {
+        match self {
+            Isa::Scalar | Isa::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The widest instruction set this CPU has.
+    pub fn detect() -> Isa {
+        Isa::ALL
+            .into_iter()
+            .rev()
+            .find(|i| i.is_available())
+            .unwrap_or(Isa::Scalar)
+    }
+
+    /// Samples advanced together.
+    pub fn lanes(self) -> usize {
+        match self {
+            Isa::Scalar => 1,
+            Isa::Baseline => 4,
+            Isa::Avx2 => 8,
+            Isa::Avx512 => 16,
+        }
+    }
+
+    /// Lower-case name, as in `--isa`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Scalar => "scalar",
+            Isa::Baseline => "baseline",
+            Isa::Avx2 => "avx2",
+            Isa::Avx512 => "avx512",
+        }
+    }
+}
+
+/// Simulates `params` with instruction set `isa` (falls back to [`Isa::Baseline`] if
+/// the CPU lacks it); one [`SampleMetrics`] per sample, identical for every `isa`.
+pub fn simulate(isa: Isa, sim: &SimSettings, params: &[SampleParams]) -> Vec<SampleMetrics> {
+    match isa {
+        Isa::Scalar => simulate_batch::<f64>(sim, params),
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the CPU has AVX-512F (checked just now).
+        Isa::Avx512 if isa.is_available() => unsafe { avx512(sim, params) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the CPU has AVX2 (checked just now).
+        Isa::Avx2 if isa.is_available() => unsafe { avx2(sim, params) },
+        _ => simulate_batch::<F64s<4>>(sim, params),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn avx2(sim: &SimSettings, params: &[SampleParams]) -> Vec<SampleMetrics> {
+    simulate_batch::<F64s<8>>(sim, params)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn avx512(sim: &SimSettings, params: &[SampleParams]) -> Vec<SampleMetrics> {
+    simulate_batch::<F64s<16>>(sim, params)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_available_instruction_set_gives_the_scalar_bits() {
+        let sim = SimSettings::new(1e-3, 10.0);
+        let params: Vec<SampleParams> = (0..37)
+            .map(|i| {
+                let mut p = SampleParams::paper_case(
+                    0.3 + 0.05 * i as f64,
+                    0.8 + 0.5 * i as f64,
+                    0.1 * i as f64,
+                );
+                p.actuator.omega_max = 0.05 + 0.01 * i as f64;
+                p.wave.ramp_time = if i % 3 == 0 { 0.5 } else { 0.0 };
+                p.estimate = p.wave;
+                p.estimate.amplitude = p.wave.amplitude * if i % 5 == 0 { 0.9 } else { 1.0 };
+                if i % 4 == 1 {
+                    // A weak actuator near resonance: saturates, and capsizes.
+                    p.actuator.omega_max = 0.01;
+                    p.wave.omega = 0.9;
+                    p.wave.amplitude = 1.0;
+                    p.estimate = p.wave;
+                }
+                p
+            })
+            .collect();
+        let reference = simulate(Isa::Scalar, &sim, &params);
+        assert!(
+            reference.iter().any(|m| m.capsized)
+                && reference.iter().any(|m| m.saturated_fraction > 0.0)
+        );
+        for isa in Isa::ALL.into_iter().filter(|i| i.is_available()) {
+            assert_eq!(simulate(isa, &sim, &params), reference, "{isa:?}");
+        }
+    }
+}
