@@ -57,8 +57,9 @@ pub struct RecordedRun<'a> {
 
 /// Writes `runs` to the MCAP file `path` (see the module documentation for the layout).
 ///
-/// Fails, leaving nothing at `path`, when two runs share a cell, when a trajectory's
-/// columns differ in length or hold a non-finite value, or when writing fails.
+/// The file appears at `path` only once complete. Fails, without creating or changing
+/// `path`, when two runs share a cell, when a trajectory's columns differ in length or
+/// hold a non-finite value, or when writing fails.
 pub fn write_mcap(path: &Path, runs: &[RecordedRun<'_>]) -> anyhow::Result<()> {
     let mut cells = HashSet::new();
     for run in runs {

@@ -1,0 +1,356 @@
+//! End-to-end runs of the `rollcli` binary on real files: outputs, determinism, replay.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Runs `rollcli` with `args` in `dir`.
+pub fn rollcli(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rollcli"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("rollcli runs")
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "rollcli failed: {}\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// A CSV file as (header, rows of fields).
+pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).expect("csv opens");
+    let header = r
+        .headers()
+        .expect("header")
+        .iter()
+        .map(String::from)
+        .collect();
+    let rows = r
+        .records()
+        .map(|x| x.expect("row").iter().map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+fn column(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+}
+
+/// A small study: 2 gain sets × 2 wave amplitudes, 12 samples with drawn phase and α0.
+pub const SMALL: &str = r#"
+seed = 11
+samples = 12
+design = "latin"
+[sim]
+dt = 0.002
+duration = 6.0
+settling_band = 0.02
+[plant]
+beta = { dist = "uniform", low = 0.2, high = 0.6 }
+[wave]
+amplitude = [0.0, 0.3]
+omega = 2.0
+phase = { dist = "uniform", low = 0.0, high = 6.283185307179586 }
+[actuator]
+mass = 15.0
+arm = 3.0
+eccentricity = 1.0
+omega_max = 0.08
+[initial]
+alpha = { dist = "uniform", low = -0.5, high = 0.5 }
+[[gains]]
+name = "paper"
+k1 = 2.0
+k2 = 3.0
+[[gains]]
+name = "weak"
+k1 = 0.1
+k2 = 0.0
+[output]
+samples = true
+trajectories = true
+record_every = 5
+"#;
+
+pub fn write_config(dir: &Path, text: &str) -> PathBuf {
+    let p = dir.join("study.toml");
+    std::fs::write(&p, text).expect("config written");
+    p
+}
+
+fn f(s: &str) -> Option<f64> {
+    if s.is_empty() {
+        None
+    } else {
+        Some(s.parse().expect("a number"))
+    }
+}
+
+#[test]
+fn sweep_writes_summary_samples_run_and_trajectories() {
+    let dir = tempfile::tempdir().expect("tmp");
+    write_config(dir.path(), SMALL);
+    ok(&rollcli(dir.path(), &["sweep", "study.toml", "--quiet"]));
+    let out = dir.path().join("study");
+    for f in [
+        "summary.csv",
+        "samples.csv",
+        "run.json",
+        "trajectories.mcap",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(&out)
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+    let (h, rows) = read_csv(&out.join("summary.csv"));
+    assert_eq!(rows.len(), 4);
+    assert_eq!(&h[..3], ["cell", "gains", "wave.amplitude"]);
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).expect("run.json"))
+            .expect("json");
+    assert_eq!(run["cells"], 4);
+    assert_eq!(run["samples_per_cell"], 12);
+    assert_eq!(run["steps_per_sample"], 3000);
+    assert_eq!(run["config"]["seed"], 11);
+    assert!(run["sample_steps_per_second"].as_f64().unwrap_or(0.0) > 0.0);
+}
+
+/// Type-7 quantile of sorted data, written independently of rollcore::stats.
+fn q7(v: &[f64], q: f64) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let h = (v.len() - 1) as f64 * q;
+    let (lo, hi) = (h.floor() as usize, h.ceil() as usize);
+    Some(v[lo] + (h - lo as f64) * (v[hi] - v[lo]))
+}
+
+#[test]
+fn summary_statistics_are_recomputed_exactly_from_samples_csv() {
+    let dir = tempfile::tempdir().expect("tmp");
+    write_config(dir.path(), SMALL);
+    ok(&rollcli(
+        dir.path(),
+        &["sweep", "study.toml", "--quiet", "-o", "out"],
+    ));
+    let (sh, srows) = read_csv(&dir.path().join("out/summary.csv"));
+    let (ph, prows) = read_csv(&dir.path().join("out/samples.csv"));
+    let mut by_cell: HashMap<String, Vec<&Vec<String>>> = HashMap::new();
+    for r in &prows {
+        by_cell.entry(r[0].clone()).or_default().push(r);
+    }
+    let pc = |n: &str| column(&ph, n);
+    let sc = |n: &str| column(&sh, n);
+    for s in &srows {
+        let rows = &by_cell[&s[0]];
+        let n = rows.len() as f64;
+        assert_eq!(f(&s[sc("n")]), Some(n));
+        let capsized = rows.iter().filter(|r| r[pc("capsized")] == "true").count() as f64;
+        assert_eq!(f(&s[sc("capsized")]), Some(capsized));
+        assert_eq!(f(&s[sc("capsize_probability")]), Some(capsized / n));
+        let mut settle: Vec<f64> = rows
+            .iter()
+            .filter_map(|r| f(&r[pc("settling_time")]))
+            .collect();
+        assert_eq!(f(&s[sc("settled_fraction")]), Some(settle.len() as f64 / n));
+        let mean = settle.iter().fold((0.0, 0.0), |(a, k), x| (a + x, k + 1.0));
+        assert_eq!(
+            f(&s[sc("settling_mean")]),
+            (mean.1 > 0.0).then(|| mean.0 / mean.1)
+        );
+        settle.sort_by(f64::total_cmp);
+        for (col, q) in [
+            ("settling_p50", 0.5),
+            ("settling_p90", 0.9),
+            ("settling_p99", 0.99),
+            ("settling_max", 1.0),
+        ] {
+            assert_eq!(f(&s[sc(col)]), q7(&settle, q), "{col}");
+        }
+        let mut sat: Vec<f64> = rows
+            .iter()
+            .filter_map(|r| f(&r[pc("saturated_fraction")]))
+            .collect();
+        let sat_mean = sat.iter().sum::<f64>() / n;
+        assert_eq!(f(&s[sc("saturated_fraction_mean")]), Some(sat_mean));
+        sat.sort_by(f64::total_cmp);
+        assert_eq!(f(&s[sc("saturated_fraction_p90")]), q7(&sat, 0.9));
+        let effort = rows
+            .iter()
+            .filter_map(|r| f(&r[pc("control_effort")]))
+            .sum::<f64>()
+            / n;
+        assert_eq!(f(&s[sc("control_effort_mean")]), Some(effort));
+        // Wilson interval brackets the estimate.
+        let (lo, hi) = (
+            f(&s[sc("capsize_ci_low")]).unwrap_or(-1.0),
+            f(&s[sc("capsize_ci_high")]).unwrap_or(-1.0),
+        );
+        assert!(lo <= capsized / n && capsized / n <= hi && (0.0..=1.0).contains(&lo) && hi <= 1.0);
+    }
+}
+
+#[test]
+fn outputs_are_byte_identical_for_one_and_two_threads() {
+    let dir = tempfile::tempdir().expect("tmp");
+    write_config(dir.path(), SMALL);
+    ok(&rollcli(
+        dir.path(),
+        &[
+            "sweep",
+            "study.toml",
+            "--quiet",
+            "--threads",
+            "1",
+            "-o",
+            "t1",
+        ],
+    ));
+    ok(&rollcli(
+        dir.path(),
+        &[
+            "sweep",
+            "study.toml",
+            "--quiet",
+            "--threads",
+            "2",
+            "-o",
+            "t2",
+        ],
+    ));
+    for f in ["summary.csv", "samples.csv", "trajectories.mcap"] {
+        let a = std::fs::read(dir.path().join("t1").join(f)).expect("t1");
+        let b = std::fs::read(dir.path().join("t2").join(f)).expect("t2");
+        assert!(a == b, "{f} differs between thread counts");
+    }
+}
+
+#[test]
+fn simulate_replays_a_sample_exactly() {
+    let dir = tempfile::tempdir().expect("tmp");
+    write_config(dir.path(), SMALL);
+    ok(&rollcli(
+        dir.path(),
+        &["sweep", "study.toml", "--quiet", "-o", "out"],
+    ));
+    let (h, rows) = read_csv(&dir.path().join("out/samples.csv"));
+    for (cell, sample) in [("1", "7"), ("3", "0"), ("2", "11")] {
+        let o = rollcli(
+            dir.path(),
+            &[
+                "simulate",
+                "study.toml",
+                "--cell",
+                cell,
+                "--sample",
+                sample,
+                "--csv",
+                "traj.csv",
+            ],
+        );
+        ok(&o);
+        let report: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json on stdout");
+        let row = rows
+            .iter()
+            .find(|r| r[0] == cell && r[1] == sample)
+            .expect("row");
+        let m = &report["metrics"];
+        let get = |n: &str| row[column(&h, n)].clone();
+        assert_eq!(
+            m["capsized"].as_bool().map(|b| b.to_string()),
+            Some(get("capsized"))
+        );
+        for name in [
+            "settling_time",
+            "peak_abs_alpha",
+            "rms_alpha",
+            "saturated_fraction",
+            "peak_omega",
+            "control_effort",
+            "final_alpha",
+        ] {
+            assert_eq!(
+                m[name].as_f64(),
+                f(&get(name)),
+                "{name} of cell {cell} sample {sample}"
+            );
+        }
+        let (th, trows) = read_csv(&dir.path().join("traj.csv"));
+        assert_eq!(&th[..3], ["t", "alpha", "rate"]);
+        assert_eq!(
+            f(&trows[0][1]),
+            f(&get("initial.alpha")),
+            "trajectory starts at the drawn alpha0"
+        );
+    }
+}
+
+#[test]
+fn settling_time_of_a_calm_ideal_cell_matches_the_closed_form() {
+    // Zero wave, ideal actuator, alpha0 = 0.4: the closed loop (16) with k1 = 3, k2 = 1,
+    // beta = 0 is critically damped, omega_n = sqrt(2), zeta = 3 / (2 sqrt 2) > 1: over-
+    // damped. Closed form: alpha = c1 e^{s1 t} + c2 e^{s2 t}, s = (-3 ± 1) / 2 = -1, -2;
+    // alpha(0) = 0.4, alpha'(0) = 0 → c1 = 0.8, c2 = -0.4. Band 0.01: solve alpha(T) = 0.01.
+    let text = r#"
+samples = 1
+[sim]
+dt = 0.001
+duration = 10.0
+settling_band = 0.01
+[plant]
+beta = 0.0
+[wave]
+amplitude = 0.0
+omega = 1.0
+[actuator]
+mass = 15.0
+arm = 3.0
+eccentricity = 1.0
+omega_max = 100.0
+[initial]
+alpha = 0.4
+[[gains]]
+name = "overdamped"
+k1 = 3.0
+k2 = 1.0
+[output]
+samples = true
+"#;
+    let dir = tempfile::tempdir().expect("tmp");
+    write_config(dir.path(), text);
+    ok(&rollcli(
+        dir.path(),
+        &["sweep", "study.toml", "--quiet", "-o", "out"],
+    ));
+    let (h, rows) = read_csv(&dir.path().join("out/samples.csv"));
+    let ts = f(&rows[0][column(&h, "settling_time")]).expect("settled");
+    let alpha = |t: f64| 0.8 * (-t).exp() - 0.4 * (-2.0 * t).exp();
+    let (mut lo, mut hi) = (0.0, 10.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if alpha(mid) > 0.01 {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    // RK4's state error (~1e-13 here) is negligible; the linear interpolation between
+    // sample points errs by at most dt² |alpha''| / (8 |alpha'|) ≈ 1e-6 · 0.01 / 0.08.
+    assert!(
+        (ts - lo).abs() < 1e-6,
+        "settling time {ts} vs closed form {lo}"
+    );
+}
