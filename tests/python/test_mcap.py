@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Callable, Optional
 
 import pytest
+from _rollcli import find_rollcli
 from mcap.decoder import DecoderFactory
 from mcap.reader import make_reader
 from mcap.records import Schema
@@ -85,27 +86,6 @@ CONFIGS = {
     "drawn_alpha": ('{ dist = "uniform", low = 0.05, high = 0.6 }', None),
     "fixed_alpha": (repr(FIXED_ALPHA), FIXED_ALPHA),
 }
-
-
-def find_rollcli() -> Path:
-    env = os.environ.get("ROLLCLI")
-    if env:
-        path = Path(env)
-        if not path.is_file():
-            pytest.fail(f"ROLLCLI={env} is not a file")
-        return path
-    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
-    if not target.is_absolute():
-        target = REPO / target
-    candidates = [target / profile / f"rollcli{EXE}" for profile in ("release", "debug")]
-    for path in candidates:
-        if path.is_file():
-            return path
-    pytest.fail(
-        "the rollcli binary was not found at "
-        + " or ".join(str(p) for p in candidates)
-        + ": build it with `cargo build --release -p rollcli` or set ROLLCLI=/path/to/rollcli"
-    )
 
 
 class JsonDecoderFactory(DecoderFactory):

@@ -7,6 +7,9 @@
 //! vectors of the function it is inlined into: the dispatcher in [`crate::engine`]
 //! compiles the kernel once per instruction set and picks one at run time.
 
+// Indexed loops over the lanes are the form LLVM vectorizes most reliably.
+#![allow(clippy::needless_range_loop)]
+
 use std::fmt::Debug;
 use std::ops::{
     Add, AddAssign, BitAnd, BitOr, Div, DivAssign, Mul, MulAssign, Neg, Not, Sub, SubAssign,

@@ -122,7 +122,11 @@ impl<L: Lane> MetricsLanes<L> {
             cross_now: L::splat(0.0),
             prev_abs: a,
             peak_abs: a,
-            sum_sq: alpha0 * alpha0,
+            // An unvalidated start beyond the finite range must not put inf in the sum.
+            sum_sq: (alpha0 * alpha0).select(
+                a.simd_le(L::splat(crate::simulate::DIVERGENCE_LIMIT)),
+                L::splat(0.0),
+            ),
             sat_steps: L::splat(0.0),
             episodes: L::splat(0.0),
             sat_prev: f,

@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{ParamError, check_finite};
+use crate::error::{ParamError, check_finite, check_within};
 use crate::lane::Lane;
 
 /// Nondimensional roll dynamics of eq. (14) with linear damping β.
@@ -39,6 +39,10 @@ impl EscapePlant {
     }
 }
 
+/// Largest accepted |α(0)| and |α'(0)|: far beyond any capsize threshold, small enough
+/// that α² stays finite.
+pub const INITIAL_LIMIT: f64 = 1e6;
+
 /// The initial roll state (α(0), α'(0)).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -50,9 +54,9 @@ pub struct InitialState {
 }
 
 impl InitialState {
-    /// Checks that the state is finite.
+    /// Checks that |α(0)| and |α'(0)| are at most [`INITIAL_LIMIT`].
     pub fn validate(&self) -> Result<(), ParamError> {
-        check_finite("initial.alpha", self.alpha)?;
-        check_finite("initial.rate", self.rate)
+        check_within("initial.alpha", self.alpha, -INITIAL_LIMIT, INITIAL_LIMIT)?;
+        check_within("initial.rate", self.rate, -INITIAL_LIMIT, INITIAL_LIMIT)
     }
 }

@@ -278,7 +278,7 @@ fn run_lanes<L: Lane, O: Observer<L>>(
         let w = [w0, w1, w1, w2];
         let e = [e0, e1, e1, e2];
 
-        if !continuous && n % hold == 0 {
+        if !continuous && n.is_multiple_of(hold) {
             held_cmd = paper_law(k1, k2, x[0], x[1], e0);
             held_u = saturate(held_cmd, u_max);
         }

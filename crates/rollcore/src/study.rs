@@ -454,8 +454,14 @@ fn domain(k: usize) -> (f64, bool, f64) {
     const ANY: (f64, bool, f64) = (f64::NEG_INFINITY, true, f64::INFINITY);
     const NONNEG: (f64, bool, f64) = (0.0, true, f64::INFINITY);
     const POS: (f64, bool, f64) = (0.0, false, f64::INFINITY);
+    const INITIAL: (f64, bool, f64) = (
+        -crate::plant::INITIAL_LIMIT,
+        true,
+        crate::plant::INITIAL_LIMIT,
+    );
     match k {
-        0 | 3 | 7 | 13 | 14 => ANY,
+        13 | 14 => INITIAL,
+        0 | 3 | 7 => ANY,
         1 | 2 | 4 | 5 | 6 => NONNEG,
         _ => POS,
     }
@@ -672,7 +678,8 @@ impl Study {
                 }
             }
         }
-        if !(fastest.0 * sim.dt <= 0.2) {
+        let rate_dt = fastest.0 * sim.dt;
+        if rate_dt.is_nan() || rate_dt > 0.2 {
             return Err(ParamError::range(
                 "sim.dt",
                 sim.dt,

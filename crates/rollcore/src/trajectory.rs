@@ -49,7 +49,7 @@ struct Recorder {
 
 impl Observer<f64> for Recorder {
     fn point(&mut self, n: u64, p: &PointLanes<f64>) {
-        if n % self.every != 0 {
+        if !n.is_multiple_of(self.every) {
             return;
         }
         let r = self.actuator.respond(p.u_cmd);

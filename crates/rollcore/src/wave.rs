@@ -191,7 +191,7 @@ impl<L: Lane> WaveLanes<L> {
     /// Moments at t, t + dt/2 and t + dt for step `n` (t = n dt); advances the rotor.
     #[inline(always)]
     pub fn step(&mut self, n: u64, t: f64) -> [L; 3] {
-        if n % ANCHOR_STEPS == 0 {
+        if n.is_multiple_of(ANCHOR_STEPS) {
             self.rotor.anchor(t);
         }
         let dt = self.dt;
@@ -228,7 +228,7 @@ mod tests {
         let mut rotor = WaveRotor::<f64>::new(&[wave], dt);
         let mut worst: f64 = 0.0;
         for n in 0..100_000u64 {
-            if n % ANCHOR_STEPS == 0 {
+            if n.is_multiple_of(ANCHOR_STEPS) {
                 rotor.anchor(n as f64 * dt);
             }
             let t = n as f64 * dt;

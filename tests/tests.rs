@@ -1,0 +1,6 @@
+//! Integration tests of rollstab: the physics core against independent oracles, and the
+//! `rollcli` binary end to end on real files.
+
+mod cli;
+mod cli_errors;
+mod oracles;
