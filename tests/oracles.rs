@@ -1423,3 +1423,32 @@ fn a_huge_initial_angle_is_refused_and_still_stops_with_finite_metrics() {
     assert!(m.diverged, "{m:?}");
     assert_finite(&m, "α0 = −1e200");
 }
+
+#[test]
+fn a_run_counts_as_settled_only_after_staying_in_the_band_for_the_dwell_time() {
+    // The same decay as above with and without a dwell requirement: settled at T_s with
+    // dwell ≤ duration − T_s, not settled (and no settling time) with a longer dwell.
+    let mut sim = settings(1e-3, 6.0);
+    let p = sample(
+        0.0,
+        (3.0, 1.0),
+        wave(0.0, 1.0, 0.0, 0.0),
+        ideal(),
+        (0.4, 0.0),
+    );
+    let free = simulate_batch::<f64>(&sim, &[p])[0];
+    let ts = free.settling_time.expect("the decay settles");
+    sim.settling_dwell = 6.0 - ts - 1e-9;
+    let kept = simulate_batch::<f64>(&sim, &[p])[0];
+    assert_eq!(kept.settling_time, Some(ts));
+    assert!(kept.settled);
+    sim.settling_dwell = 6.0 - ts + 1e-9;
+    let dropped = simulate_batch::<f64>(&sim, &[p])[0];
+    assert!(
+        !dropped.settled && dropped.settling_time.is_none(),
+        "{dropped:?}"
+    );
+    // Everything else is unchanged by the dwell rule.
+    assert_eq!(dropped.peak_abs_alpha, free.peak_abs_alpha);
+    assert_eq!(dropped.rms_alpha, free.rms_alpha);
+}

@@ -50,7 +50,8 @@ pub struct SampleMetrics {
     /// The state left the finite range (|α| or |α'| > 1e100 or NaN) without capsizing:
     /// the numerics failed (a step far too coarse, or negative damping).
     pub diverged: bool,
-    /// |α| ≤ band from the settling time to the end of the run, and no capsize.
+    /// |α| ≤ band from the settling time to the end of the run, for at least the dwell
+    /// time, and no capsize.
     pub settled: bool,
     /// Last entry into the band (interpolated); `None` when not settled.
     pub settling_time: Option<f64>,
@@ -189,6 +190,7 @@ impl<L: Lane> MetricsLanes<L> {
         h: f64,
         steps: u64,
         threshold: f64,
+        dwell: f64,
         omega_of: impl Fn(f64) -> f64,
         final_state: (f64, f64),
     ) -> SampleMetrics {
@@ -210,8 +212,8 @@ impl<L: Lane> MetricsLanes<L> {
         } else {
             steps as f64 * h
         };
-        let settled = !stopped && bit(self.inside, i);
-        let settling_time = settled.then(|| {
+        let inside_at_end = !stopped && bit(self.inside, i);
+        let entry = inside_at_end.then(|| {
             if bit(self.crossed, i) {
                 let (prev, now, b) = (
                     self.cross_prev.extract(i),
@@ -228,6 +230,10 @@ impl<L: Lane> MetricsLanes<L> {
                 0.0
             }
         });
+        // A run that only just entered the band (e.g. an oscillation passing through zero
+        // at the end) has not settled unless it stayed inside for the dwell time.
+        let settling_time = entry.filter(|&t| run_time - t >= dwell);
+        let settled = settling_time.is_some();
         SampleMetrics {
             capsized,
             capsize_time,

@@ -27,6 +27,10 @@ pub struct SimSettings {
     /// Band that counts as settled.
     #[serde(default)]
     pub settling: SettlingBand,
+    /// Time a run must have stayed in the band at its end to count as settled (0: any
+    /// run inside the band at the end is settled).
+    #[serde(default)]
+    pub settling_dwell: f64,
     /// α beyond which the ship capsizes (≥ 1, the angle of vanishing stability).
     #[serde(default = "default_threshold")]
     pub capsize_threshold: f64,
@@ -46,6 +50,7 @@ impl SimSettings {
             dt,
             duration,
             settling: SettlingBand::default(),
+            settling_dwell: 0.0,
             capsize_threshold: 1.0,
             control: ControlMode::Continuous,
         }
@@ -71,6 +76,7 @@ impl SimSettings {
             ));
         }
         self.settling.validate()?;
+        check_within("settling_dwell", self.settling_dwell, 0.0, self.duration)?;
         check_within("capsize_threshold", self.capsize_threshold, 1.0, 1.0e6)?;
         self.control.hold_steps(self.dt)?;
         Ok(steps as u64)
@@ -350,6 +356,7 @@ fn run_lanes<L: Lane, O: Observer<L>>(
                 dt,
                 steps,
                 sim.capsize_threshold,
+                sim.settling_dwell,
                 |u| a.omega_for(u).min(a.omega_max),
                 (x[0].extract(i), x[1].extract(i)),
             )

@@ -236,6 +236,9 @@ pub struct SimSpec {
     /// Settling band relative to the initial deviation √(α0² + α'0²).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settling_relative: Option<f64>,
+    /// Time the roll must stay in the band at the end to count as settled (default 0).
+    #[serde(default)]
+    pub settling_dwell: f64,
     /// Capsize threshold on α (default 1).
     #[serde(default = "one")]
     pub capsize_threshold: f64,
@@ -538,6 +541,7 @@ impl Study {
             dt: s.dt,
             duration: s.duration,
             settling,
+            settling_dwell: s.settling_dwell,
             capsize_threshold: s.capsize_threshold,
             control: match s.control_period {
                 Some(period) => ControlMode::Sampled { period },
