@@ -1,0 +1,80 @@
+//! Throughput benchmarks, in sample-steps per second (`Throughput::Elements` counts
+//! samples × RK4 steps): the kernel per instruction set, the whole sweep of the fixed
+//! workload, and the same work split into many small cells.
+//!
+//! `cargo bench -p rollcli` runs them all; `cargo bench -p rollcli -- kernel` only the
+//! kernel. The workload is `benches/workload.toml` with fewer samples, so that one
+//! iteration takes well under a second.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use rollcore::engine::{self, Isa};
+use rollcore::{Study, StudySpec, SweepOptions, run_cells};
+
+fn workload(samples: u64, cells_axis: Option<u64>) -> Study {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../benches/workload.toml"
+    ))
+    .expect("workload.toml");
+    let mut spec: StudySpec = toml::from_str(&text).expect("workload parses");
+    spec.samples = samples;
+    if let Some(n) = cells_axis {
+        // Many small cells: a grid axis on the torque scale (1 + tiny steps, the same
+        // physics in every cell), so the total work equals the one-cell case.
+        spec.actuator.torque_scale = rollcore::study::Param::Range {
+            from: 1.0,
+            to: 1.0 + 1e-9,
+            steps: n,
+        };
+    }
+    Study::new(spec).expect("workload is valid")
+}
+
+fn kernel(c: &mut Criterion) {
+    let study = workload(1024, None);
+    let params = study.cell_samples(0).params;
+    let mut g = c.benchmark_group("kernel");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(params.len() as u64 * study.steps()));
+    for isa in Isa::ALL.into_iter().filter(|i| i.is_available()) {
+        g.bench_function(isa.name(), |b| {
+            b.iter(|| black_box(engine::simulate(isa, study.sim(), black_box(&params))))
+        });
+    }
+    g.finish();
+}
+
+fn sweep(c: &mut Criterion) {
+    let mut g = c.benchmark_group("sweep");
+    g.sample_size(10);
+    // One cell of 8192 samples, and the same 8192 samples as 1024 cells × 8 and
+    // 8192 cells × 1: lanes are packed across cells, so the three should be close.
+    for (name, study) in [
+        ("1x8192", workload(8192, None)),
+        ("1024x8", workload(8, Some(1024))),
+        ("8192x1", workload(1, Some(8192))),
+    ] {
+        g.throughput(Throughput::Elements(study.sample_steps() as u64));
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut capsized = 0;
+                let r = run_cells(
+                    &study,
+                    0..study.n_cells(),
+                    SweepOptions::default(),
+                    |cell| -> Result<(), ()> {
+                        capsized += cell.summary.capsized;
+                        Ok(())
+                    },
+                );
+                black_box((r.is_ok(), capsized))
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, kernel, sweep);
+criterion_main!(benches);
