@@ -354,3 +354,32 @@ samples = true
         "settling time {ts} vs closed form {lo}"
     );
 }
+
+#[test]
+fn normal_and_lognormal_draws_of_positive_parameters_are_accepted_when_they_cannot_leave_the_domain()
+ {
+    // A normal reaches 9.1 std below its mean at the smallest uniform the designs draw
+    // (2^-64): 15 ± 1 kg never reaches 0, so it is a valid mass; so is any lognormal.
+    let text = SMALL
+        .replace(
+            "mass = 15.0",
+            r#"mass = { dist = "normal", mean = 15.0, std = 1.0 }"#,
+        )
+        .replace(
+            "omega_max = 0.08",
+            r#"omega_max = { dist = "lognormal", mu = -2.5, sigma = 0.2 }"#,
+        );
+    let dir = tempfile::tempdir().expect("tmp");
+    write_config(dir.path(), &text);
+    ok(&rollcli(
+        dir.path(),
+        &["sweep", "study.toml", "--quiet", "-o", "out"],
+    ));
+    let (h, rows) = read_csv(&dir.path().join("out/samples.csv"));
+    let mass: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| f(&r[column(&h, "actuator.mass")]))
+        .collect();
+    assert_eq!(mass.len(), 48);
+    assert!(mass.iter().all(|&m| m > 10.0 && m < 20.0), "{mass:?}");
+}

@@ -11,7 +11,6 @@
 //! # forbid-message: = NaN              must not appear in stderr
 //! # valid-with: dt = 0.0 => dt = 0.01  the one edit of the body that makes it valid
 //! # valid-with: none                   (for files that are not a study at all)
-//! # bug: ...                           a known bug: checked by its own #[ignore] test
 //! ```
 //!
 //! `valid-with` proves that a file is bad for exactly one reason: undo that one change
@@ -41,7 +40,6 @@ struct Expectation {
     forbidden: Vec<String>,
     /// `Some(None)`: declared `none`; `Some(Some((from, to)))`: the repairing edit.
     valid_with: Option<Option<(String, String)>>,
-    bug: Option<String>,
 }
 
 /// One file of the corpus.
@@ -93,9 +91,7 @@ fn parse_case(path: &Path) -> Result<Case, String> {
                     .ok_or_else(|| format!("{file}: valid-with needs `FROM => TO`"))?;
                 Some((unescape(from.trim()), unescape(to.trim())))
             });
-        } else if let Some(v) = directive("bug") {
-            expect.bug = Some(v.to_string());
-        } else if ["# expect", "# forbid", "# valid", "# bug"]
+        } else if ["# expect", "# forbid", "# valid"]
             .iter()
             .any(|p| line.starts_with(p))
         {
@@ -302,17 +298,7 @@ fn indent(s: &str) -> String {
 #[test]
 fn every_bad_study_file_is_refused_by_sweep_and_validate_with_its_message_and_nothing_written() {
     let cases = corpus();
-    let bug_files: BTreeSet<&str> = cases
-        .iter()
-        .filter(|c| c.expect.bug.is_some())
-        .map(|c| c.file.as_str())
-        .collect();
-    let registered: BTreeSet<&str> = KNOWN_BUG_FILES.iter().copied().collect();
-    assert_eq!(
-        bug_files, registered,
-        "files with `# bug:` must be exactly those of known_bugs! below"
-    );
-    let regular: Vec<&Case> = cases.iter().filter(|c| c.expect.bug.is_none()).collect();
+    let regular: Vec<&Case> = cases.iter().collect();
     assert!(
         regular.len() >= MIN_CORPUS_FILES,
         "only {} corpus files in {}",
@@ -333,69 +319,6 @@ fn every_bad_study_file_is_refused_by_sweep_and_validate_with_its_message_and_no
         regular.len(),
         failures.join("\n")
     );
-}
-
-/// Runs one known-bug file of the corpus with all its expectations.
-fn known_bug_file(file: &str) {
-    let case = parse_case(&corpus_dir().join(file)).unwrap_or_else(|e| panic!("{e}"));
-    assert!(case.expect.bug.is_some(), "{file} has no `# bug:` line");
-    let problems = check_case(&case);
-    assert!(
-        problems.is_empty(),
-        "{file} ({}):\n    {}",
-        case.expect.bug.unwrap_or_default(),
-        problems.join("\n    ")
-    );
-}
-
-macro_rules! known_bugs {
-    ($($test:ident => $file:literal, $why:literal;)*) => {
-        /// Corpus files that reproduce a known bug, each checked by its own ignored test.
-        const KNOWN_BUG_FILES: &[&str] = &[$($file),*];
-        $(
-            #[test]
-            #[ignore = $why]
-            fn $test() {
-                known_bug_file($file);
-            }
-        )*
-    };
-}
-
-known_bugs! {
-    samples_that_exhaust_memory_are_refused_before_any_work =>
-        "bug_samples_exhausting_memory.toml",
-        "bug: samples = 4294967295 is accepted; sweep aborts on a failed 34 GB allocation (exit 134) after creating the output directory";
-    an_unbounded_lognormal_mass_is_blamed_on_the_mass_not_omega_max =>
-        "bug_lognormal_mass_blames_omega_max.toml",
-        "bug: a lognormal actuator.mass is refused as `actuator.omega_max = 10 is out of range`";
-    an_unbounded_wave_frequency_is_not_answered_with_dt_zero =>
-        "bug_lognormal_omega_suggests_dt_zero.toml",
-        "bug: a lognormal wave.omega gets `use dt <= 0.000e0`";
-    gain_errors_name_the_key_as_written =>
-        "bug_gain_key_has_a_doubled_prefix.toml",
-        "bug: k1 = nan is reported as `gains[0].gains.k1`";
-    a_duplicate_gain_name_shows_the_name_as_value =>
-        "bug_duplicate_gain_name_shows_the_index_as_value.toml",
-        "bug: a duplicate gain name is reported as `gains[1].name = 1`";
-    a_bad_distribution_shows_its_parameters_not_nan =>
-        "bug_distribution_error_shows_nan_as_value.toml",
-        "bug: every invalid distribution is reported as `KEY = NaN is out of range`";
-    an_empty_grid_shows_the_empty_list_not_zero =>
-        "bug_empty_grid_shows_zero_as_value.toml",
-        "bug: amplitude = [] is reported as `wave.amplitude = 0`";
-    settling_band_errors_name_sim_settling_band =>
-        "bug_settling_band_key_is_misspelled.toml",
-        "bug: the key is reported as `sim.settling.band`, not `sim.settling_band`";
-    control_period_errors_name_sim_control_period =>
-        "bug_control_period_key_is_misspelled.toml",
-        "bug: the key is reported as `sim.control.period`, not `sim.control_period`";
-    the_initial_state_limit_states_its_upper_bound =>
-        "bug_initial_limit_omits_the_upper_bound.toml",
-        "bug: initial.rate = 2e6 is refused as `expected a finite number >= -1000000`, which 2e6 is";
-    a_lognormal_initial_rate_is_not_told_to_use_a_lognormal =>
-        "bug_lognormal_rate_is_told_to_use_lognormal.toml",
-        "bug: a lognormal initial.rate is refused as `initial.rate = 0 is out of range` with the advice to use a lognormal";
 }
 
 // ---- bad input that is not a study file ----------------------------------------------
@@ -868,15 +791,15 @@ fn an_output_directory_below_a_regular_file_is_a_runtime_failure_with_exit_1() {
 }
 
 #[test]
-fn an_output_directory_that_is_a_regular_file_is_a_runtime_failure_with_exit_1() {
+fn an_output_path_that_is_a_regular_file_is_refused_as_not_a_directory() {
     let dir = small_study();
     let d = dir.path();
     std::fs::write(d.join("somefile"), "keep me").expect("file");
     refused(
         d,
         &["sweep", "study.toml", "-o", "somefile", "--quiet"],
-        1,
-        &["cannot create the output directory somefile"],
+        2,
+        &["the output path somefile is a file, not a directory"],
     );
     assert_eq!(
         std::fs::read_to_string(d.join("somefile")).expect("file"),
@@ -885,21 +808,6 @@ fn an_output_directory_that_is_a_regular_file_is_a_runtime_failure_with_exit_1()
 }
 
 #[test]
-#[ignore = "bug: `-o somefile` (a regular file) says `File exists (os error 17)`, not that somefile is not a directory"]
-fn an_output_directory_that_is_a_regular_file_is_reported_as_not_a_directory() {
-    let dir = small_study();
-    std::fs::write(dir.path().join("somefile"), "keep me").expect("file");
-    let e = refused(
-        dir.path(),
-        &["sweep", "study.toml", "-o", "somefile", "--quiet"],
-        1,
-        &["somefile"],
-    );
-    assert!(e.to_lowercase().contains("not a directory"), "{e}");
-}
-
-#[test]
-#[ignore = "bug: validation and read errors are printed twice (`error: FILE: MSG: MSG`)"]
 fn errors_are_printed_once() {
     let dir = tempfile::tempdir().expect("tmp");
     write_config(dir.path(), &SMALL.replace("dt = 0.002", "dt = 0.0"));

@@ -12,12 +12,12 @@ use serde::Deserialize;
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file cannot be read.
-    #[error("cannot read the study file {path}: {source}")]
+    #[error("cannot read the study file {path}: {cause}")]
     Read {
         /// The file.
         path: PathBuf,
-        /// Why.
-        source: std::io::Error,
+        /// Why (in the message, not as a chained source, so it is printed once).
+        cause: std::io::Error,
     },
     /// Not TOML, or not of the study's schema (unknown key, wrong type, missing key).
     #[error("{path}: {message}")]
@@ -36,25 +36,33 @@ pub enum ConfigError {
         message: String,
     },
     /// A value outside the model's domain.
-    #[error("{path}: {source}")]
+    #[error("{path}{with}: {cause}")]
     Invalid {
         /// The file.
         path: PathBuf,
+        /// " with --set ..." when overrides were applied, else empty.
+        with: String,
         /// The violated rule.
-        source: ParamError,
+        cause: ParamError,
     },
 }
 
 /// Reads, overrides (`key=value` pairs) and validates a study file.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Study, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+    let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
         path: path.into(),
-        source,
+        cause,
     })?;
     let spec = parse(&text, path, overrides)?;
-    Study::new(spec).map_err(|source| ConfigError::Invalid {
+    let with = if overrides.is_empty() {
+        String::new()
+    } else {
+        format!(" with --set {}", overrides.join(" --set "))
+    };
+    Study::new(spec).map_err(|cause| ConfigError::Invalid {
         path: path.into(),
-        source,
+        with,
+        cause,
     })
 }
 
@@ -64,7 +72,11 @@ pub fn parse(text: &str, path: &Path, overrides: &[String]) -> Result<StudySpec,
         path: path.into(),
         message: e.to_string().trim_end().to_string(),
     };
-    if text.trim().is_empty() {
+    let no_content = text.lines().all(|l| {
+        let l = l.trim();
+        l.is_empty() || l.starts_with('#')
+    });
+    if no_content {
         return Err(ConfigError::Parse {
             path: path.into(),
             message: "the file is empty; a study needs at least samples, [sim], [plant], [wave], [actuator] and [[gains]] (see examples/)".into(),

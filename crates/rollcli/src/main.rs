@@ -17,7 +17,7 @@ use anyhow::{Context, bail};
 use clap::{Args, Parser, Subcommand};
 use rayon::prelude::*;
 use rollcore::engine::Isa;
-use rollcore::sweep::{DEFAULT_SAMPLES_IN_FLIGHT, SweepStop};
+use rollcore::sweep::{DEFAULT_SAMPLES_IN_FLIGHT, SweepStop, memory_estimate};
 use rollcore::{SampleMetrics, Study, SweepOptions, run_cells, simulate_recorded};
 
 use crate::output::csv::{CsvOut, samples_header, summary_header, summary_row, write_sample_rows};
@@ -169,6 +169,33 @@ fn main() -> ExitCode {
     }
 }
 
+/// Refuses a study whose cells in flight would not fit in the memory available now.
+fn check_memory(path: &Path, study: &Study, trajectories: bool) -> Result<(), Failure> {
+    let need = memory_estimate(study, DEFAULT_SAMPLES_IN_FLIGHT, trajectories).bytes;
+    if let Some(avail) = available_memory()
+        && need > 0.8 * avail
+    {
+        let gib = |b: f64| b / (1024.0 * 1024.0 * 1024.0);
+        return Err(Failure::Input(anyhow::anyhow!(
+            "{}: samples = {} needs about {:.1} GiB in memory (a cell's samples are held together for exact quantiles), \
+             but only {:.1} GiB are available; use fewer samples per cell",
+            path.display(),
+            study.samples(),
+            gib(need),
+            gib(avail)
+        )));
+    }
+    Ok(())
+}
+
+/// Memory available to a new allocation (Linux: MemAvailable of /proc/meminfo).
+fn available_memory() -> Option<f64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
+}
+
 fn default_output(config: &Path) -> PathBuf {
     PathBuf::from(config.file_stem().unwrap_or_else(|| "sweep".as_ref()))
 }
@@ -181,6 +208,13 @@ fn sweep(a: SweepArgs) -> Result<(), Failure> {
         .unwrap_or_else(|| default_output(&a.study.config));
     let want_samples = a.samples || study.spec().output.samples;
     let want_mcap = a.trajectories || study.spec().output.trajectories;
+    if out.exists() && !out.is_dir() {
+        return Err(Failure::Input(anyhow::anyhow!(
+            "the output path {} is a file, not a directory",
+            out.display()
+        )));
+    }
+    check_memory(&a.study.config, &study, want_mcap)?;
     if !a.force && out.join("run.json").exists() {
         return Err(Failure::Input(anyhow::anyhow!(
             "{} already holds a finished sweep (run.json); pass --force to replace it or -o to choose another directory",
@@ -431,17 +465,13 @@ fn simulate(a: SimulateArgs) -> Result<(), Failure> {
 fn validate(a: ValidateArgs) -> Result<(), Failure> {
     let study = config::load(&a.study.config, &a.study.set)?;
     let total = study.n_cells() as f64 * study.samples() as f64;
-    let in_flight = total.min(study.samples().max(DEFAULT_SAMPLES_IN_FLIGHT as u64) as f64);
-    let per_sample = std::mem::size_of::<rollcore::SampleParams>()
-        + 2 * std::mem::size_of::<SampleMetrics>()
-        + 8 * study.dims().len()
-        + 64;
-    let worst = if study.spec().output.trajectories {
-        study.n_cells() as f64 * 128.0
-    } else {
-        0.0
-    };
-    let mib = (in_flight * per_sample as f64 + worst) / (1024.0 * 1024.0);
+    let mem = memory_estimate(
+        &study,
+        DEFAULT_SAMPLES_IN_FLIGHT,
+        study.spec().output.trajectories,
+    );
+    check_memory(&a.study.config, &study, study.spec().output.trajectories)?;
+    let (in_flight, mib) = (mem.samples_in_flight, mem.bytes / (1024.0 * 1024.0));
     println!("{}: valid", a.study.config.display());
     println!("cells:              {}", study.n_cells());
     println!("  gain sets:        {}", study.gain_sets().len());

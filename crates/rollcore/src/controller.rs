@@ -80,11 +80,11 @@ impl ControlMode {
         match *self {
             ControlMode::Continuous => Ok(1),
             ControlMode::Sampled { period } => {
-                check_above("control.period", period, 0.0, false)?;
+                check_above("control_period", period, 0.0, false)?;
                 let k = (period / dt).round();
                 if k < 1.0 || ((k * dt - period) / period).abs() > 1e-9 {
                     return Err(ParamError::NotMultipleOfStep {
-                        name: "control.period".into(),
+                        name: "control_period".into(),
                         value: period,
                         dt,
                     });

@@ -3,6 +3,11 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Smallest uniform any sampling design feeds to [`Distribution::quantile`] (2⁻⁶⁴).
+pub const U_MIN: f64 = 1.0 / 18_446_744_073_709_551_616.0;
+/// Largest uniform any sampling design feeds to [`Distribution::quantile`] (1 − 2⁻⁵³).
+pub const U_MAX: f64 = 1.0 - 1.0 / 9_007_199_254_740_992.0;
+
 /// A distribution of one parameter across the Monte Carlo samples of a cell.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "dist", rename_all = "snake_case", deny_unknown_fields)]
@@ -40,6 +45,34 @@ pub enum Distribution {
         /// Standard deviation of ln X (> 0).
         sigma: f64,
     },
+}
+
+impl std::fmt::Display for Distribution {
+    /// The distribution as written in a study file.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Self::Uniform { low, high } => {
+                write!(f, "{{ dist = \"uniform\", low = {low}, high = {high} }}")
+            }
+            Self::Normal { mean, std } => {
+                write!(f, "{{ dist = \"normal\", mean = {mean}, std = {std} }}")
+            }
+            Self::TruncatedNormal {
+                mean,
+                std,
+                low,
+                high,
+            } => {
+                write!(
+                    f,
+                    "{{ dist = \"truncated_normal\", mean = {mean}, std = {std}, low = {low}, high = {high} }}"
+                )
+            }
+            Self::LogNormal { mu, sigma } => {
+                write!(f, "{{ dist = \"lognormal\", mu = {mu}, sigma = {sigma} }}")
+            }
+        }
+    }
 }
 
 impl Distribution {
@@ -90,8 +123,12 @@ impl Distribution {
                     Some("mu and sigma must be finite".into())
                 } else if sigma <= 0.0 {
                     Some(format!("sigma = {sigma} must be positive"))
-                } else if mu.abs() > 700.0 {
-                    Some(format!("mu = {mu} overflows exp(); expected |mu| <= 700"))
+                } else if !libm::exp(mu + 9.3 * sigma).is_finite()
+                    || libm::exp(mu - 9.3 * sigma) == 0.0
+                {
+                    Some(format!(
+                        "exp(mu ± 9.3 sigma) over- or underflows (mu = {mu}, sigma = {sigma}); expected |mu| + 9.3 sigma <= 700"
+                    ))
                 } else {
                     None
                 }
@@ -99,17 +136,22 @@ impl Distribution {
         }
     }
 
-    /// Smallest and largest value the distribution can produce (infinite if unbounded).
-    pub fn support(&self) -> (f64, f64) {
+    /// Smallest and largest value a draw can take: the bounds of a bounded distribution,
+    /// else the quantiles at [`U_MIN`] and [`U_MAX`], the extreme uniforms the designs
+    /// produce (a normal reaches about 9.1 std below and 8.2 std above its mean).
+    pub fn range(&self) -> (f64, f64) {
         match *self {
+            // Bounded: the support as written (a uniform from 0 means "can be 0").
             Self::Uniform { low, high } | Self::TruncatedNormal { low, high, .. } => (low, high),
-            Self::Normal { .. } => (f64::NEG_INFINITY, f64::INFINITY),
-            Self::LogNormal { .. } => (0.0, f64::INFINITY),
+            Self::Normal { .. } | Self::LogNormal { .. } => {
+                (self.quantile(U_MIN), self.quantile(U_MAX))
+            }
         }
     }
 
-    /// The value at probability `u` in (0, 1): the inverse CDF.
+    /// The value at probability `u`, clamped to [[`U_MIN`], [`U_MAX`]]: the inverse CDF.
     pub fn quantile(&self, u: f64) -> f64 {
+        let u = u.clamp(U_MIN, U_MAX);
         match *self {
             Self::Uniform { low, high } => low + (high - low) * u,
             Self::Normal { mean, std } => mean + std * normal_quantile(u),
@@ -243,6 +285,41 @@ mod tests {
         // Median of N(0,1) on [0.5, 3]: Φ⁻¹((Φ(0.5) + Φ(3)) / 2).
         let m = normal_quantile((normal_cdf(0.5) + normal_cdf(3.0)) / 2.0);
         assert!((d.quantile(0.5) - m).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_drawable_range_of_a_normal_spans_its_extreme_quantiles() {
+        let d = Distribution::Normal {
+            mean: 15.0,
+            std: 1.0,
+        };
+        let (lo, hi) = d.range();
+        // Φ(lo − 15) = 2⁻⁶⁴ and 1 − Φ(hi − 15) = 2⁻⁵³: about −9.08 and +8.21 std.
+        assert!((normal_cdf(lo - 15.0) / U_MIN - 1.0).abs() < 1e-9, "{lo}");
+        assert!(
+            ((1.0 - normal_cdf(hi - 15.0)) / (1.0 - U_MAX) - 1.0).abs() < 1e-3,
+            "{hi}"
+        );
+        assert_eq!(d.quantile(0.0), lo);
+        assert_eq!(d.quantile(1.0), hi);
+        assert!(
+            d.range().0 > 0.0,
+            "a normal mass of 15 ± 1 kg can never reach 0"
+        );
+    }
+
+    #[test]
+    fn distributions_display_as_study_file_tables() {
+        let d = Distribution::TruncatedNormal {
+            mean: 0.1,
+            std: 0.02,
+            low: 0.05,
+            high: 0.2,
+        };
+        assert_eq!(
+            d.to_string(),
+            r#"{ dist = "truncated_normal", mean = 0.1, std = 0.02, low = 0.05, high = 0.2 }"#
+        );
     }
 
     #[test]

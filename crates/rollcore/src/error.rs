@@ -14,6 +14,16 @@ pub enum ParamError {
         /// What would have been accepted.
         expected: String,
     },
+    /// A value that is not a number (a name, a list, a distribution) and is not allowed.
+    #[error("{name} = {value} is not allowed: expected {expected}")]
+    Invalid {
+        /// Dotted name of the parameter.
+        name: String,
+        /// The offending value, as written in a study file.
+        value: String,
+        /// What would have been accepted.
+        expected: String,
+    },
     /// Gains for which the closed loop (16) is not exponentially stable.
     #[error(
         "gains k1 = {k1}, k2 = {k2} with beta = {beta} make the closed loop (16) unstable: \
@@ -43,6 +53,49 @@ pub enum ParamError {
 }
 
 impl ParamError {
+    /// Shorthand for [`ParamError::Invalid`].
+    pub fn invalid(
+        name: impl Into<String>,
+        value: impl Into<String>,
+        expected: impl Into<String>,
+    ) -> Self {
+        Self::Invalid {
+            name: name.into(),
+            value: value.into(),
+            expected: expected.into(),
+        }
+    }
+
+    /// The same error with `prefix` put before the parameter's name.
+    pub fn prefixed(self, prefix: &str) -> Self {
+        match self {
+            Self::OutOfRange {
+                name,
+                value,
+                expected,
+            } => Self::OutOfRange {
+                name: format!("{prefix}{name}"),
+                value,
+                expected,
+            },
+            Self::Invalid {
+                name,
+                value,
+                expected,
+            } => Self::Invalid {
+                name: format!("{prefix}{name}"),
+                value,
+                expected,
+            },
+            Self::NotMultipleOfStep { name, value, dt } => Self::NotMultipleOfStep {
+                name: format!("{prefix}{name}"),
+                value,
+                dt,
+            },
+            other => other,
+        }
+    }
+
     /// Shorthand for [`ParamError::OutOfRange`].
     pub fn range(name: impl Into<String>, value: f64, expected: impl Into<String>) -> Self {
         Self::OutOfRange {

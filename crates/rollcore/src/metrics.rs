@@ -26,8 +26,8 @@ impl SettlingBand {
     /// Checks the band (or fraction) is positive and finite.
     pub fn validate(&self) -> Result<(), ParamError> {
         match *self {
-            Self::Absolute(b) => check_above("settling.band", b, 0.0, false),
-            Self::Relative(f) => check_above("settling.relative", f, 0.0, false),
+            Self::Absolute(b) => check_above("settling_band", b, 0.0, false),
+            Self::Relative(f) => check_above("settling_relative", f, 0.0, false),
         }
     }
 
@@ -183,17 +183,16 @@ impl<L: Lane> MetricsLanes<L> {
         self.stop_now = now.select(stopping, self.stop_now);
     }
 
-    /// Extracts the metrics of lane `i` after `steps` steps of size `h`.
+    /// Extracts the metrics of lane `i` at the end of a run under `sim`.
     pub(crate) fn finish(
         &self,
         i: usize,
-        h: f64,
-        steps: u64,
-        threshold: f64,
-        dwell: f64,
+        sim: &crate::simulate::SimSettings,
         omega_of: impl Fn(f64) -> f64,
         final_state: (f64, f64),
     ) -> SampleMetrics {
+        let (h, steps) = (sim.dt, sim.steps());
+        let (threshold, dwell) = (sim.capsize_threshold, sim.settling_dwell);
         let stopped = bit(self.stopped, i);
         let capsized = bit(self.capsized, i);
         let stop_n = self.stop_n.extract(i);

@@ -72,7 +72,10 @@ impl SimSettings {
             return Err(ParamError::range(
                 "duration",
                 self.duration,
-                "at most 1e12 steps of dt",
+                format!(
+                    "at most 1e12 steps per sample (duration / dt = {steps:e} with dt = {})",
+                    self.dt
+                ),
             ));
         }
         self.settling.validate()?;
@@ -353,10 +356,7 @@ fn run_lanes<L: Lane, O: Observer<L>>(
             let a = actuators[i];
             m.finish(
                 i,
-                dt,
-                steps,
-                sim.capsize_threshold,
-                sim.settling_dwell,
+                sim,
                 |u| a.omega_for(u).min(a.omega_max),
                 (x[0].extract(i), x[1].extract(i)),
             )

@@ -65,7 +65,7 @@ impl Param {
     fn bounds(&self) -> (f64, f64) {
         match self {
             Param::Fixed(v) => (*v, *v),
-            Param::Dist(d) => d.support(),
+            Param::Dist(d) => d.range(),
             _ => {
                 let v = self.axis_values().unwrap_or_default();
                 v.iter()
@@ -548,7 +548,7 @@ impl Study {
                 None => ControlMode::Continuous,
             },
         };
-        let steps = sim.validate().map_err(|e| prefix(e, "sim."))?;
+        let steps = sim.validate().map_err(|e| e.prefixed("sim."))?;
         if spec.samples == 0 {
             return Err(ParamError::range(
                 "samples",
@@ -574,9 +574,9 @@ impl Study {
             return Err(ParamError::range("output.record_every", 0.0, "at least 1"));
         }
         if spec.gains.is_empty() {
-            return Err(ParamError::range(
+            return Err(ParamError::invalid(
                 "gains",
-                0.0,
+                "[]",
                 "at least one [[gains]] set with name, k1 and k2",
             ));
         }
@@ -630,7 +630,8 @@ impl Study {
                 "initial.alpha",
                 a_hi,
                 format!(
-                    "values below sim.capsize_threshold = {} (an unbounded distribution can exceed it: use uniform or truncated_normal)",
+                    "values below sim.capsize_threshold = {}: {a_hi} is the largest this study can list or draw \
+                     (a normal reaches 8.2 std above and 9.1 below its mean); narrow or bound it",
                     sim.capsize_threshold
                 ),
             ));
@@ -666,7 +667,12 @@ impl Study {
                     beta,
                     reason: format!("gain set `{}` (gains[{gi}]): {reason}; set allow_unstable = true to study it anyway", g.name),
                 },
-                other => prefix(other, &format!("gains[{gi}].")),
+                ParamError::OutOfRange { name, value, expected } => ParamError::OutOfRange {
+                    name: name.replace("gains.", &format!("gains[{gi}].")),
+                    value,
+                    expected,
+                },
+                other => other,
             })?;
             // Largest |root| of (17) over the β range.
             for beta in [beta_lo, beta_hi] {
@@ -698,11 +704,18 @@ impl Study {
         }
         let mut names = std::collections::HashSet::new();
         for (gi, g) in spec.gains.iter().enumerate() {
-            if !names.insert(g.name.as_str()) {
-                return Err(ParamError::range(
+            if g.name.trim().is_empty() {
+                return Err(ParamError::invalid(
                     format!("gains[{gi}].name"),
-                    gi as f64,
-                    format!("a unique name (`{}` is used twice)", g.name),
+                    format!("{:?}", g.name),
+                    "a non-empty name",
+                ));
+            }
+            if !names.insert(g.name.as_str()) {
+                return Err(ParamError::invalid(
+                    format!("gains[{gi}].name"),
+                    format!("{:?}", g.name),
+                    "a name no other gain set has",
                 ));
             }
         }
@@ -921,26 +934,6 @@ fn spec_params(s: &StudySpec) -> [Option<Param>; 15] {
     ]
 }
 
-fn prefix(e: ParamError, p: &str) -> ParamError {
-    match e {
-        ParamError::OutOfRange {
-            name,
-            value,
-            expected,
-        } => ParamError::OutOfRange {
-            name: format!("{p}{name}"),
-            value,
-            expected,
-        },
-        ParamError::NotMultipleOfStep { name, value, dt } => ParamError::NotMultipleOfStep {
-            name: format!("{p}{name}"),
-            value,
-            dt,
-        },
-        other => other,
-    }
-}
-
 /// Largest grid axis accepted, against typos like `steps = 1e9`.
 pub const MAX_AXIS_VALUES: u64 = 10_000_000;
 
@@ -951,10 +944,10 @@ fn check_param(
 ) -> Result<(), ParamError> {
     let expected = || {
         let l = if lo_incl { ">=" } else { ">" };
-        if lo.is_finite() {
-            format!("a finite number {l} {lo}")
-        } else {
-            "a finite number".to_string()
+        match (lo.is_finite(), hi.is_finite()) {
+            (true, true) => format!("a number in [{lo}, {hi}]"),
+            (true, false) => format!("a finite number {l} {lo}"),
+            _ => "a finite number".to_string(),
         }
     };
     let ok = |x: f64| x.is_finite() && (if lo_incl { x >= lo } else { x > lo }) && x <= hi;
@@ -966,9 +959,9 @@ fn check_param(
         }
         Param::List(v) => {
             if v.is_empty() {
-                return Err(ParamError::range(
+                return Err(ParamError::invalid(
                     key,
-                    0.0,
+                    "[]",
                     "a non-empty list of values (the grid axis is empty)",
                 ));
             }
@@ -1000,27 +993,31 @@ fn check_param(
                     return Err(ParamError::range(format!("{key}.{name}"), x, expected()));
                 }
             }
+            if *steps == 1 && from != to {
+                return Err(ParamError::range(
+                    format!("{key}.to"),
+                    *to,
+                    format!("to = from = {from} with steps = 1 (a one-value grid), or steps >= 2"),
+                ));
+            }
         }
         Param::Dist(d) => {
             if let Some(why) = d.problem() {
-                return Err(ParamError::range(
+                return Err(ParamError::invalid(
                     key,
-                    f64::NAN,
+                    d.to_string(),
                     format!("a valid distribution: {why}"),
                 ));
             }
-            let (s_lo, s_hi) = d.support();
-            if !(if lo_incl {
-                s_lo >= lo
-            } else {
-                s_lo > lo || (s_lo == lo && matches!(d, Distribution::LogNormal { .. }))
-            }) || s_hi > hi
-            {
-                return Err(ParamError::range(
+            let (r_lo, r_hi) = d.range();
+            if !ok(r_lo) || !ok(r_hi) {
+                let bad = if ok(r_lo) { r_hi } else { r_lo };
+                return Err(ParamError::invalid(
                     key,
-                    s_lo,
+                    d.to_string(),
                     format!(
-                        "a distribution whose values are each {} (use uniform, truncated_normal or lognormal)",
+                        "draws that are each {}, but it can draw {bad} (its draws span [{r_lo}, {r_hi}]); \
+                         narrow it or bound it with truncated_normal or uniform",
                         expected()
                     ),
                 ));

@@ -122,3 +122,44 @@ pub fn run_cells<E>(
     }
     Ok(())
 }
+
+/// Memory a sweep of `study` holds at once, for `samples_in_flight` (see [`run_cells`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemoryEstimate {
+    /// Samples held at once (whole cells: a cell's exact quantiles need all its samples).
+    pub samples_in_flight: f64,
+    /// Bytes for them, including the per-cell worst-sample list of `trajectories`.
+    pub bytes: f64,
+}
+
+/// Bytes held per sample in flight: its parameters twice (per cell and packed for the
+/// lanes), its metrics twice (per batch and per cell), its draws, and the sorted copies
+/// of four metrics that exact quantiles need.
+pub fn bytes_per_sample(dims: usize) -> usize {
+    2 * std::mem::size_of::<crate::SampleParams>()
+        + 2 * std::mem::size_of::<SampleMetrics>()
+        + 8 * dims
+        + 4 * 8
+}
+
+/// Estimates the memory of a sweep of `study` with `samples_in_flight` and, when
+/// `trajectories` is set, the worst-sample list kept per cell.
+pub fn memory_estimate(
+    study: &Study,
+    samples_in_flight: usize,
+    trajectories: bool,
+) -> MemoryEstimate {
+    let per_cell = study.samples() as f64;
+    let total = per_cell * study.n_cells() as f64;
+    let chunk_cells = (samples_in_flight as f64 / per_cell).floor().max(1.0);
+    let in_flight = (chunk_cells * per_cell).min(total);
+    let worst = if trajectories {
+        study.n_cells() as f64 * (16.0 + std::mem::size_of::<SampleMetrics>() as f64)
+    } else {
+        0.0
+    };
+    MemoryEstimate {
+        samples_in_flight: in_flight,
+        bytes: in_flight * bytes_per_sample(study.dims().len()) as f64 + worst,
+    }
+}
