@@ -16,9 +16,10 @@ use crate::simulate::{SampleParams, SimSettings, simulate_batch};
 pub enum Isa {
     /// One sample at a time, `f64` lanes (the reference path).
     Scalar,
-    /// The target's baseline vectors (SSE2 on x86-64), 4 samples per lane group.
+    /// The target's baseline vectors (SSE2 on x86-64), 8 samples per lane group.
     Baseline,
-    /// AVX2, 8 samples per lane group.
+    /// AVX2, 16 samples per lane group (four registers: enough independent work to
+    /// hide the latency of the RK4 stages).
     Avx2,
     /// AVX-512F, 16 samples per lane group.
     Avx512,
@@ -54,8 +55,8 @@ impl Isa {
     pub fn lanes(self) -> usize {
         match self {
             Isa::Scalar => 1,
-            Isa::Baseline => 4,
-            Isa::Avx2 => 8,
+            Isa::Baseline => 8,
+            Isa::Avx2 => 16,
             Isa::Avx512 => 16,
         }
     }
@@ -82,14 +83,14 @@ pub fn simulate(isa: Isa, sim: &SimSettings, params: &[SampleParams]) -> Vec<Sam
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the CPU has AVX2 (checked just now).
         Isa::Avx2 if isa.is_available() => unsafe { avx2(sim, params) },
-        _ => simulate_batch::<F64s<4>>(sim, params),
+        _ => simulate_batch::<F64s<8>>(sim, params),
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn avx2(sim: &SimSettings, params: &[SampleParams]) -> Vec<SampleMetrics> {
-    simulate_batch::<F64s<8>>(sim, params)
+    simulate_batch::<F64s<16>>(sim, params)
 }
 
 #[cfg(target_arch = "x86_64")]

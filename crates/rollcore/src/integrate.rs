@@ -32,12 +32,25 @@ pub fn rk4_step<L: Lane, const N: usize>(
     f: &mut impl Derivative<L, N>,
 ) -> SVector<L, N> {
     let half = h * L::splat(0.5);
+    // x + k · s per component, in plain loops rather than nalgebra's closure-taking
+    // constructors: everything here must inline into the ISA-specific kernels.
+    let axpy = |k: &SVector<L, N>, s: L| {
+        let mut y = *x;
+        for i in 0..N {
+            y[i] = x[i] + k[i] * s;
+        }
+        y
+    };
     let k1 = f.derivative(0, x);
-    let k2 = f.derivative(1, &(x + k1 * half));
-    let k3 = f.derivative(2, &(x + k2 * half));
-    let k4 = f.derivative(3, &(x + k3 * h));
-    let two = L::splat(2.0);
-    x + (k1 + k2 * two + k3 * two + k4) * (h / L::splat(6.0))
+    let k2 = f.derivative(1, &axpy(&k1, half));
+    let k3 = f.derivative(2, &axpy(&k2, half));
+    let k4 = f.derivative(3, &axpy(&k3, h));
+    // x + h/6 (k1 + 2 k2 + 2 k3 + k4).
+    let mut sum = k1;
+    for i in 0..N {
+        sum[i] = k1[i] + k4[i] + (k2[i] + k3[i]) * L::splat(2.0);
+    }
+    axpy(&sum, h / L::splat(6.0))
 }
 
 #[cfg(test)]

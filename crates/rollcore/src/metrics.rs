@@ -100,7 +100,7 @@ pub(crate) struct MetricsLanes<L: Lane> {
     sat_steps: L,
     episodes: L,
     sat_prev: L::Mask,
-    peak_u: L,
+    peak_u_sq: L,
     effort: L,
     pub(crate) stopped: L::Mask,
     capsized: L::Mask,
@@ -131,7 +131,7 @@ impl<L: Lane> MetricsLanes<L> {
             sat_steps: L::splat(0.0),
             episodes: L::splat(0.0),
             sat_prev: f,
-            peak_u: L::splat(0.0),
+            peak_u_sq: L::splat(0.0),
             effort: L::splat(0.0),
             stopped: f,
             capsized: f,
@@ -141,16 +141,16 @@ impl<L: Lane> MetricsLanes<L> {
         }
     }
 
-    /// Records the actuator during step `n` (lanes `live`): saturation of the command at
-    /// the step's start, |u| there, and the step's ∫u² dt.
+    /// Records the actuator during a step (lanes `live`): saturation of the command at
+    /// the step's start, u² there, and the step's RK4 sum u1² + 2 u2² + 2 u3² + u4².
     #[inline(always)]
-    pub(crate) fn actuation(&mut self, live: L::Mask, saturated: L::Mask, abs_u: L, effort: L) {
+    pub(crate) fn actuation(&mut self, live: L::Mask, saturated: L::Mask, u0_sq: L, effort: L) {
         let sat = saturated & live;
         self.sat_steps += ones::<L>(sat);
         self.episodes += ones::<L>(sat & !self.sat_prev);
         // Stopped lanes never become live again, so their flag no longer matters.
         self.sat_prev = sat;
-        self.peak_u = self.peak_u.simd_max(abs_u.select(live, L::splat(0.0)));
+        self.peak_u_sq = self.peak_u_sq.simd_max(u0_sq.select(live, L::splat(0.0)));
         self.effort += effort.select(live, L::splat(0.0));
     }
 
@@ -188,7 +188,7 @@ impl<L: Lane> MetricsLanes<L> {
         &self,
         i: usize,
         sim: &crate::simulate::SimSettings,
-        omega_of: impl Fn(f64) -> f64,
+        omega_of_u_sq: impl Fn(f64) -> f64,
         final_state: (f64, f64),
     ) -> SampleMetrics {
         let (h, steps) = (sim.dt, sim.steps());
@@ -250,8 +250,8 @@ impl<L: Lane> MetricsLanes<L> {
             .sqrt(),
             saturated_fraction: self.sat_steps.extract(i) / steps_run,
             saturation_episodes: self.episodes.extract(i) as u32,
-            peak_omega: omega_of(self.peak_u.extract(i)),
-            control_effort: self.effort.extract(i),
+            peak_omega: omega_of_u_sq(self.peak_u_sq.extract(i)),
+            control_effort: self.effort.extract(i) * (h / 6.0),
             run_time,
             final_alpha: final_state.0,
             final_rate: final_state.1,

@@ -275,7 +275,6 @@ fn run_lanes<L: Lane, O: Observer<L>>(
     let mut m = MetricsLanes::new(band, x[0]);
     let mut held_cmd = L::splat(0.0);
     let mut held_u = L::splat(0.0);
-    let sixth = h / L::splat(6.0);
     let two = L::splat(2.0);
 
     let mut n: u64 = 0;
@@ -316,17 +315,12 @@ fn run_lanes<L: Lane, O: Observer<L>>(
                 u: u_stage[0],
             },
         );
-        let effort = (u_stage[0] * u_stage[0]
-            + two * (u_stage[1] * u_stage[1])
-            + two * (u_stage[2] * u_stage[2])
-            + u_stage[3] * u_stage[3])
-            * sixth;
-        m.actuation(
-            live,
-            cmd0.simd_abs().simd_gt(u_max),
-            u_stage[0].simd_abs(),
-            effort,
-        );
+        // RK4 quadrature of u² over the step, without its factor h/6 (applied at the end).
+        let u0_sq = u_stage[0] * u_stage[0];
+        let effort = u0_sq
+            + u_stage[3] * u_stage[3]
+            + (u_stage[1] * u_stage[1] + u_stage[2] * u_stage[2]) * two;
+        m.actuation(live, cmd0.simd_abs().simd_gt(u_max), u0_sq, effort);
 
         // Stop lanes that capsize or leave the finite range; they keep their last state.
         let ok = x_new[0].simd_le(threshold)
@@ -334,18 +328,20 @@ fn run_lanes<L: Lane, O: Observer<L>>(
             & x_new[1].simd_abs().simd_le(limit);
         let stopping = live & !ok;
         let nf = L::splat(n as f64);
+        let running = live & ok;
+        let mut all_stopped = false;
         if stopping.any() {
             let capsized = x_new[0].simd_gt(threshold);
             m.stop(nf, stopping, capsized, x[0], x_new[0]);
+            all_stopped = !running.any();
         }
-        let running = live & ok;
         x = State::new(
             x_new[0].select(running, x[0]),
             x_new[1].select(running, x[1]),
         );
         m.point(nf, running, x[0]);
         n += 1;
-        if !running.any() {
+        if all_stopped {
             break;
         }
     }
@@ -357,7 +353,7 @@ fn run_lanes<L: Lane, O: Observer<L>>(
             m.finish(
                 i,
                 sim,
-                |u| a.omega_for(u).min(a.omega_max),
+                |u_sq| a.omega_for(u_sq.sqrt()).min(a.omega_max),
                 (x[0].extract(i), x[1].extract(i)),
             )
         })

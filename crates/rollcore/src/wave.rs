@@ -100,31 +100,21 @@ pub struct WaveRotor<L> {
     rot_cos: L,
     rot_sin: L,
     amplitude: L,
-    omega: [f64; 16],
-    phase: [f64; 16],
+    omega: L,
+    phase: L,
 }
 
 impl<L: Lane> WaveRotor<L> {
     /// Packs `waves` (one per lane) for steps of `dt`, anchored at t = 0.
-    ///
-    /// # Panics
-    /// If `L` has more than 16 lanes.
     pub fn new(waves: &[RegularWave], dt: f64) -> Self {
-        assert!(L::LANES <= 16, "at most 16 lanes are supported");
-        let mut omega = [0.0; 16];
-        let mut phase = [0.0; 16];
-        for i in 0..L::LANES {
-            omega[i] = waves[i].omega;
-            phase[i] = waves[i].phase;
-        }
         let mut rotor = Self {
             sin: L::splat(0.0),
             cos: L::splat(1.0),
-            rot_cos: L::from_fn(|i| libm::cos(omega[i] * (0.5 * dt))),
-            rot_sin: L::from_fn(|i| libm::sin(omega[i] * (0.5 * dt))),
+            rot_cos: L::from_fn(|i| libm::cos(waves[i].omega * (0.5 * dt))),
+            rot_sin: L::from_fn(|i| libm::sin(waves[i].omega * (0.5 * dt))),
             amplitude: L::from_fn(|i| waves[i].amplitude),
-            omega,
-            phase,
+            omega: L::from_fn(|i| waves[i].omega),
+            phase: L::from_fn(|i| waves[i].phase),
         };
         rotor.anchor(0.0);
         rotor
@@ -133,8 +123,8 @@ impl<L: Lane> WaveRotor<L> {
     /// Re-evaluates sin and cos directly at time `t` (per lane, off the hot path).
     pub fn anchor(&mut self, t: f64) {
         let (omega, phase) = (self.omega, self.phase);
-        self.sin = L::from_fn(|i| libm::sin(omega[i] * t + phase[i]));
-        self.cos = L::from_fn(|i| libm::cos(omega[i] * t + phase[i]));
+        self.sin = L::from_fn(|i| libm::sin(omega.extract(i) * t + phase.extract(i)));
+        self.cos = L::from_fn(|i| libm::cos(omega.extract(i) * t + phase.extract(i)));
     }
 
     /// Advances the angle by Ω dt / 2.
