@@ -38,6 +38,7 @@ pub mod simulate;
 pub mod stats;
 pub mod study;
 pub mod sweep;
+pub mod table;
 pub mod trajectory;
 pub mod wave;
 

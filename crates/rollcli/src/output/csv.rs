@@ -7,9 +7,10 @@ use std::fs::File;
 use std::path::Path;
 
 use anyhow::Context;
+use rollcore::table::{self, Value};
 use rollcore::{CellResult, Study};
 
-use super::{AtomicFile, num, opt};
+use super::{AtomicFile, num};
 
 /// A CSV file written row by row under a temporary name.
 pub struct CsvOut {
@@ -48,145 +49,40 @@ impl CsvOut {
     }
 }
 
-fn cell_columns(study: &Study) -> Vec<String> {
-    let mut h = vec!["cell".to_string(), "gains".to_string()];
-    h.extend(study.axes().iter().map(|a| a.key.to_string()));
-    h
+/// Formats one field: shortest round-trip numbers, `true`/`false`, empty if missing.
+pub fn field(v: &Value) -> String {
+    match v {
+        Value::Int(i) => i.to_string(),
+        Value::Float(x) => num(*x),
+        Value::Missing => String::new(),
+        Value::Bool(b) => b.to_string(),
+        Value::Text(t) => t.clone(),
+    }
 }
 
-fn cell_fields(study: &Study, index: u64) -> Vec<String> {
-    let cell = study.cell(index);
-    let mut f = vec![
-        index.to_string(),
-        study.gain_sets()[cell.gains].name.clone(),
-    ];
-    f.extend(study.cell_values(&cell).into_iter().map(num));
-    f
+fn names(columns: Vec<table::Column>) -> Vec<String> {
+    columns.into_iter().map(|c| c.name).collect()
 }
-
-/// Statistic columns of `summary.csv`, after the cell's coordinates.
-pub const SUMMARY_COLUMNS: [&str; 22] = [
-    "n",
-    "capsized",
-    "capsize_probability",
-    "capsize_ci_low",
-    "capsize_ci_high",
-    "diverged",
-    "settled_fraction",
-    "settling_mean",
-    "settling_p50",
-    "settling_p90",
-    "settling_p99",
-    "settling_max",
-    "saturated_fraction_mean",
-    "saturated_fraction_p90",
-    "saturated_fraction_max",
-    "saturation_episodes_mean",
-    "peak_omega_p99",
-    "peak_omega_max",
-    "peak_alpha_p99",
-    "rms_alpha_mean",
-    "control_effort_mean",
-    "worst_sample",
-];
 
 /// Header of `summary.csv`.
 pub fn summary_header(study: &Study) -> Vec<String> {
-    let mut h = cell_columns(study);
-    h.extend(SUMMARY_COLUMNS.iter().map(|s| s.to_string()));
-    h
+    names(table::summary_columns(study))
 }
 
 /// The `summary.csv` row of a finished cell.
 pub fn summary_row(study: &Study, r: &CellResult) -> Vec<String> {
-    let s = &r.summary;
-    let mut f = cell_fields(study, r.index);
-    f.extend([
-        s.n.to_string(),
-        s.capsized.to_string(),
-        num(s.capsize_probability),
-        num(s.capsize_ci_low),
-        num(s.capsize_ci_high),
-        s.diverged.to_string(),
-        num(s.settled_fraction),
-        opt(s.settling_mean),
-        opt(s.settling_p50),
-        opt(s.settling_p90),
-        opt(s.settling_p99),
-        opt(s.settling_max),
-        num(s.saturated_fraction_mean),
-        num(s.saturated_fraction_p90),
-        num(s.saturated_fraction_max),
-        num(s.saturation_episodes_mean),
-        num(s.peak_omega_p99),
-        num(s.peak_omega_max),
-        num(s.peak_alpha_p99),
-        num(s.rms_alpha_mean),
-        num(s.control_effort_mean),
-        rollcore::stats::worst_sample(&r.metrics)
-            .map(|i| i.to_string())
-            .unwrap_or_default(),
-    ]);
-    f
+    table::summary_row(study, r).iter().map(field).collect()
 }
-
-/// Metric columns of `samples.csv`, after the cell, sample and drawn values.
-pub const SAMPLE_COLUMNS: [&str; 14] = [
-    "capsized",
-    "capsize_time",
-    "diverged",
-    "settled",
-    "settling_time",
-    "peak_abs_alpha",
-    "rms_alpha",
-    "saturated_fraction",
-    "saturation_episodes",
-    "peak_omega",
-    "control_effort",
-    "run_time",
-    "final_alpha",
-    "final_rate",
-];
 
 /// Header of `samples.csv`.
 pub fn samples_header(study: &Study) -> Vec<String> {
-    let mut h = cell_columns(study);
-    h.insert(1, "sample".to_string());
-    h.extend(study.dims().iter().map(|s| s.to_string()));
-    h.extend(SAMPLE_COLUMNS.iter().map(|s| s.to_string()));
-    h
-}
-
-/// The metric fields of one sample, in [`SAMPLE_COLUMNS`] order.
-pub fn metric_fields(m: &rollcore::SampleMetrics) -> Vec<String> {
-    vec![
-        m.capsized.to_string(),
-        opt(m.capsize_time),
-        m.diverged.to_string(),
-        m.settled.to_string(),
-        opt(m.settling_time),
-        num(m.peak_abs_alpha),
-        num(m.rms_alpha),
-        num(m.saturated_fraction),
-        m.saturation_episodes.to_string(),
-        num(m.peak_omega),
-        num(m.control_effort),
-        num(m.run_time),
-        num(m.final_alpha),
-        num(m.final_rate),
-    ]
+    names(table::sample_columns(study))
 }
 
 /// Writes the `samples.csv` rows of a finished cell.
 pub fn write_sample_rows(out: &mut CsvOut, study: &Study, r: &CellResult) -> anyhow::Result<()> {
-    let base = cell_fields(study, r.index);
-    let d = study.dims().len();
-    for (j, m) in r.metrics.iter().enumerate() {
-        let mut f = base.clone();
-        f.insert(1, j.to_string());
-        f.extend(r.samples.draws[j * d..(j + 1) * d].iter().copied().map(num));
-        f.extend(metric_fields(m));
-        out.row(&f)?;
+    for row in table::sample_rows(study, r) {
+        out.row(&row.iter().map(field).collect::<Vec<_>>())?;
     }
     Ok(())
 }

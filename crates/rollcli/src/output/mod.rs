@@ -90,8 +90,3 @@ pub fn write_atomically<T>(
 pub fn num(x: f64) -> String {
     format!("{x:?}")
 }
-
-/// Formats an optional number; `None` is an empty field (NaN in pandas).
-pub fn opt(x: Option<f64>) -> String {
-    x.map(num).unwrap_or_default()
-}
