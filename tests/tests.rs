@@ -4,3 +4,4 @@
 mod cli;
 mod cli_errors;
 mod oracles;
+mod resume;

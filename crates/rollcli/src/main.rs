@@ -3,25 +3,21 @@
 //! Exit codes: 0 success, 1 runtime failure (I/O, disk full), 2 bad input (usage or
 //! study file; nothing is written), 130 interrupted (nothing is written).
 
+mod checkpoint;
 mod config;
 mod output;
 mod progress;
+mod run;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
-use rayon::prelude::*;
 use rollcore::engine::Isa;
-use rollcore::sweep::{DEFAULT_SAMPLES_IN_FLIGHT, SweepStop, memory_estimate};
-use rollcore::{SampleMetrics, Study, SweepOptions, run_cells, simulate_recorded};
+use rollcore::sweep::{DEFAULT_SAMPLES_IN_FLIGHT, memory_estimate};
+use rollcore::{Study, simulate_recorded};
 
-use crate::output::csv::{CsvOut, samples_header, summary_header, summary_row, write_sample_rows};
-use crate::output::json::{RunInfo, config_hash, write_run};
 use crate::output::mcap::{RecordedRun, write_mcap};
 
 /// Monte Carlo robustness studies of an active ship-roll stabilizer driven by unbalanced
@@ -48,6 +44,24 @@ enum Command {
     Simulate(SimulateArgs),
     /// Check a study file and print its size without running it.
     Validate(ValidateArgs),
+    /// Combine the output directories of `sweep --shard K/N` into the files one run writes.
+    Merge(MergeArgs),
+}
+
+#[derive(Args)]
+struct MergeArgs {
+    /// The shards' output directories, in any order.
+    #[arg(required = true)]
+    parts: Vec<PathBuf>,
+    /// Directory for the merged files.
+    #[arg(short, long, value_name = "DIR")]
+    output: PathBuf,
+    /// Replace a finished sweep in the output directory.
+    #[arg(long)]
+    force: bool,
+    /// No closing summary on stderr.
+    #[arg(short, long)]
+    quiet: bool,
 }
 
 #[derive(Args)]
@@ -75,9 +89,16 @@ struct SweepArgs {
     /// Also write trajectories.mcap (same as output.trajectories = true).
     #[arg(long)]
     trajectories: bool,
-    /// Replace the outputs of an earlier sweep in the directory.
-    #[arg(long)]
+    /// Replace the outputs of an earlier (finished or interrupted) sweep in the directory.
+    #[arg(long, conflicts_with = "resume")]
     force: bool,
+    /// Finish the interrupted sweep in the directory (starts afresh if there is none).
+    #[arg(long)]
+    resume: bool,
+    /// Compute only part K of N (K from 0) of the cells, e.g. --shard $SLURM_ARRAY_TASK_ID/8;
+    /// combine the parts with `rollcli merge`.
+    #[arg(long, value_parser = run::parse_shard, value_name = "K/N")]
+    shard: Option<(u64, u64)>,
     /// No progress bar and no closing summary on stderr.
     #[arg(short, long)]
     quiet: bool,
@@ -148,7 +169,8 @@ impl From<anyhow::Error> for Failure {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Sweep(a) => sweep(a),
+        Command::Sweep(a) => run::sweep(a),
+        Command::Merge(a) => run::merge(&a.parts, &a.output, a.force, a.quiet),
         Command::Simulate(a) => simulate(a),
         Command::Validate(a) => validate(a),
     };
@@ -198,190 +220,6 @@ fn available_memory() -> Option<f64> {
 
 fn default_output(config: &Path) -> PathBuf {
     PathBuf::from(config.file_stem().unwrap_or_else(|| "sweep".as_ref()))
-}
-
-fn sweep(a: SweepArgs) -> Result<(), Failure> {
-    let study = config::load(&a.study.config, &a.study.set)?;
-    let out = a
-        .output
-        .clone()
-        .unwrap_or_else(|| default_output(&a.study.config));
-    let want_samples = a.samples || study.spec().output.samples;
-    let want_mcap = a.trajectories || study.spec().output.trajectories;
-    if out.exists() && !out.is_dir() {
-        return Err(Failure::Input(anyhow::anyhow!(
-            "the output path {} is a file, not a directory",
-            out.display()
-        )));
-    }
-    check_memory(&a.study.config, &study, want_mcap)?;
-    if !a.force && out.join("run.json").exists() {
-        return Err(Failure::Input(anyhow::anyhow!(
-            "{} already holds a finished sweep (run.json); pass --force to replace it or -o to choose another directory",
-            out.display()
-        )));
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads.map_or(0, usize::from))
-        .build()
-        .context("cannot start the worker threads")?;
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("cannot create the output directory {}", out.display()))?;
-
-    let cancel = Arc::new(AtomicBool::new(false));
-    let flag = Arc::clone(&cancel);
-    // A second handler cannot be installed (e.g. in tests); the sweep then simply runs.
-    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-
-    let mut summary = CsvOut::create(&out.join("summary.csv"), &summary_header(&study))?;
-    let mut samples = if want_samples {
-        Some(CsvOut::create(
-            &out.join("samples.csv"),
-            &samples_header(&study),
-        )?)
-    } else {
-        None
-    };
-    let total = study.sample_steps();
-    let bar = progress::bar(total.min(u64::MAX as f64) as u64, a.quiet);
-    let (mut capsized, mut diverged) = (0u64, 0u64);
-    let mut worst: Vec<(u64, usize, SampleMetrics)> = Vec::new();
-    let started = Instant::now();
-    let progress = |n: u64| bar.inc(n);
-    let isa = a.isa.unwrap_or_else(Isa::detect);
-    let opts = SweepOptions {
-        samples_in_flight: DEFAULT_SAMPLES_IN_FLIGHT,
-        cancel: Some(&cancel),
-        progress: &progress,
-        isa,
-    };
-    let result = pool.install(|| {
-        run_cells(
-            &study,
-            0..study.n_cells(),
-            opts,
-            |r| -> anyhow::Result<()> {
-                capsized += r.summary.capsized;
-                diverged += r.summary.diverged;
-                summary.row(&summary_row(&study, &r))?;
-                if let Some(s) = samples.as_mut() {
-                    write_sample_rows(s, &study, &r)?;
-                }
-                if want_mcap && let Some(i) = rollcore::stats::worst_sample(&r.metrics) {
-                    worst.push((r.index, i, r.metrics[i]));
-                }
-                Ok(())
-            },
-        )
-    });
-    let wall = started.elapsed().as_secs_f64();
-    bar.finish_and_clear();
-    match result {
-        Ok(()) => {}
-        Err(SweepStop::Cancelled { .. }) => return Err(Failure::Interrupted),
-        Err(SweepStop::Sink(e)) => return Err(Failure::Runtime(e)),
-    }
-    summary.commit()?;
-    let mut outputs = vec!["summary.csv"];
-    if let Some(s) = samples {
-        s.commit()?;
-        outputs.push("samples.csv");
-    }
-    if want_mcap {
-        write_worst_trajectories(&study, &out.join("trajectories.mcap"), &worst, &pool)?;
-        outputs.push("trajectories.mcap");
-    }
-    let info = RunInfo {
-        tool: "rollcli",
-        version: env!("CARGO_PKG_VERSION"),
-        config_path: a.study.config.display().to_string(),
-        config_hash: config_hash(&study),
-        config: study.spec(),
-        seed: study.spec().seed,
-        cells: study.n_cells(),
-        samples_per_cell: study.samples(),
-        steps_per_sample: study.steps(),
-        axes: study.axes(),
-        sampled: study.dims(),
-        capsized,
-        diverged,
-        wall_seconds: wall,
-        sample_steps_per_second: total / wall.max(1e-9),
-        threads: pool.current_num_threads(),
-        isa: isa.name(),
-        outputs,
-    };
-    write_run(&out.join("run.json"), &info)?;
-    if !a.quiet {
-        eprintln!(
-            "{} cells x {} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads, {}); {} capsized; wrote {}",
-            study.n_cells(),
-            study.samples(),
-            study.steps(),
-            wall,
-            info.sample_steps_per_second,
-            info.threads,
-            info.isa,
-            capsized,
-            out.display()
-        );
-    }
-    Ok(())
-}
-
-/// Re-simulates each cell's worst sample with recording and writes them as MCAP.
-fn write_worst_trajectories(
-    study: &Study,
-    path: &Path,
-    worst: &[(u64, usize, SampleMetrics)],
-    pool: &rayon::ThreadPool,
-) -> anyhow::Result<()> {
-    let every = study.spec().output.record_every;
-    let recorded: Vec<_> = pool.install(|| {
-        worst
-            .par_iter()
-            .map(|&(cell, i, m)| {
-                let p = study.cell_samples(cell).params[i];
-                let (replayed, trajectory) = simulate_recorded(study.sim(), &p, every);
-                (replayed == m).then_some(trajectory).ok_or(cell)
-            })
-            .collect()
-    });
-    let mut trajectories = Vec::with_capacity(recorded.len());
-    for r in recorded {
-        match r {
-            Ok(t) => trajectories.push(t),
-            Err(cell) => bail!(
-                "internal error: the replay of cell {cell}'s worst sample differs from the sweep"
-            ),
-        }
-    }
-    let names: Vec<Vec<(&str, f64)>> = worst
-        .iter()
-        .map(|&(cell, _, _)| {
-            let c = study.cell(cell);
-            study
-                .axes()
-                .iter()
-                .map(|a| a.key)
-                .zip(study.cell_values(&c))
-                .collect()
-        })
-        .collect();
-    let runs: Vec<RecordedRun<'_>> = worst
-        .iter()
-        .zip(&trajectories)
-        .zip(&names)
-        .map(|((&(cell, i, ref m), t), axis_values)| RecordedRun {
-            cell,
-            sample: i as u64,
-            gains: &study.gain_sets()[study.cell(cell).gains].name,
-            axis_values,
-            metrics: m,
-            trajectory: t,
-        })
-        .collect();
-    write_mcap(path, &runs)
 }
 
 fn simulate(a: SimulateArgs) -> Result<(), Failure> {

@@ -54,6 +54,6 @@ pub use simulate::{
 };
 pub use stats::CellSummary;
 pub use study::{Study, StudySpec};
-pub use sweep::{CellResult, SweepOptions, run_cells};
+pub use sweep::{CellResult, SweepOptions, run_cells, run_cells_prepared};
 pub use trajectory::{Trajectory, simulate_recorded};
 pub use wave::RegularWave;

@@ -68,20 +68,33 @@ impl Default for SweepOptions<'_> {
 
 /// Runs cells `cells` of `study` on the current rayon pool, handing each finished cell
 /// to `sink` in increasing index order. Results do not depend on the thread count.
-pub fn run_cells<E>(
+pub fn run_cells<E: Send>(
     study: &Study,
     cells: Range<u64>,
     opts: SweepOptions<'_>,
-    mut sink: impl FnMut(CellResult) -> Result<(), E>,
+    mut sink: impl FnMut(CellResult) -> Result<(), E> + Send,
+) -> Result<(), SweepStop<E>> {
+    run_cells_prepared(study, cells, opts, |_| (), |r, ()| sink(r))
+}
+
+/// [`run_cells`] with a `prepare` step (e.g. formatting a cell's output rows) that runs
+/// in parallel for each cell before `sink` receives it with its result. The sink of one
+/// chunk of cells overlaps the computation of the next.
+pub fn run_cells_prepared<T: Send, E: Send>(
+    study: &Study,
+    cells: Range<u64>,
+    opts: SweepOptions<'_>,
+    prepare: impl Fn(&CellResult) -> T + Sync,
+    mut sink: impl FnMut(CellResult, T) -> Result<(), E> + Send,
 ) -> Result<(), SweepStop<E>> {
     let per_cell = study.samples().max(1) as usize;
     let chunk = (opts.samples_in_flight / per_cell).max(1) as u64;
     let steps = study.steps();
     let cancelled = || opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
-    let mut start = cells.start;
-    while start < cells.end {
+    // Computes the chunk of cells from `start`; None if cancelled meanwhile.
+    let compute = |start: u64| -> Option<Vec<(CellResult, T)>> {
         if cancelled() {
-            return Err(SweepStop::Cancelled { next_cell: start });
+            return None;
         }
         let end = (start + chunk).min(cells.end);
         let samples: Vec<CellSamples> = (start..end)
@@ -104,23 +117,55 @@ pub fn run_cells<E>(
             })
             .collect();
         if cancelled() {
-            return Err(SweepStop::Cancelled { next_cell: start });
+            return None;
         }
         let mut flat_metrics = metrics.into_iter().flatten();
-        for (i, s) in samples.into_iter().enumerate() {
-            let m: Vec<SampleMetrics> = flat_metrics.by_ref().take(s.params.len()).collect();
-            let summary = CellSummary::of(&m);
-            sink(CellResult {
-                index: start + i as u64,
-                samples: s,
-                metrics: m,
-                summary,
+        let per_cell: Vec<(CellSamples, Vec<SampleMetrics>)> = samples
+            .into_iter()
+            .map(|s| {
+                let m: Vec<SampleMetrics> = flat_metrics.by_ref().take(s.params.len()).collect();
+                (s, m)
             })
-            .map_err(SweepStop::Sink)?;
-        }
-        start = end;
+            .collect();
+        Some(
+            per_cell
+                .into_par_iter()
+                .enumerate()
+                .map(|(i, (s, m))| {
+                    let summary = CellSummary::of(&m);
+                    let r = CellResult {
+                        index: start + i as u64,
+                        samples: s,
+                        metrics: m,
+                        summary,
+                    };
+                    let t = prepare(&r);
+                    (r, t)
+                })
+                .collect(),
+        )
+    };
+    let mut start = cells.start;
+    if start >= cells.end {
+        return Ok(());
     }
-    Ok(())
+    let mut ready = compute(start);
+    loop {
+        let Some(current) = ready else {
+            return Err(SweepStop::Cancelled { next_cell: start });
+        };
+        let next_start = start + current.len() as u64;
+        let (next, sunk) = rayon::join(
+            || (next_start < cells.end).then(|| compute(next_start)),
+            || current.into_iter().try_for_each(|(r, t)| sink(r, t)),
+        );
+        sunk.map_err(SweepStop::Sink)?;
+        start = next_start;
+        match next {
+            None => return Ok(()),
+            Some(n) => ready = n,
+        }
+    }
 }
 
 /// Memory a sweep of `study` holds at once, for `samples_in_flight` (see [`run_cells`]).

@@ -28,6 +28,10 @@ pub struct RunInfo<'a> {
     pub samples_per_cell: u64,
     /// RK4 steps per sample.
     pub steps_per_sample: u64,
+    /// Which part of the study this run computed.
+    pub shard: ShardInfo,
+    /// This run finished an interrupted one (`--resume`).
+    pub resumed: bool,
     /// Grid axes after the gain set.
     pub axes: &'a [rollcore::study::Axis],
     /// Parameters drawn per sample.
@@ -46,6 +50,19 @@ pub struct RunInfo<'a> {
     pub isa: &'static str,
     /// Files written beside this one.
     pub outputs: Vec<&'static str>,
+}
+
+/// The part of a study a run computed (`--shard K/N`; 0/1 for the whole study).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+pub struct ShardInfo {
+    /// K, from 0.
+    pub index: u64,
+    /// N.
+    pub count: u64,
+    /// First cell computed.
+    pub first_cell: u64,
+    /// One past the last cell computed.
+    pub end_cell: u64,
 }
 
 /// FNV-1a hash of the study's canonical JSON form.

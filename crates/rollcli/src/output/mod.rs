@@ -49,11 +49,6 @@ impl AtomicFile {
         self.tmp.as_file_mut()
     }
 
-    /// Final path.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
     /// Syncs the file and renames it to its final path.
     pub fn commit(self) -> anyhow::Result<()> {
         let path = self.path;

@@ -1,0 +1,241 @@
+//! Sweeps that survive: shards merged into the files of one run, resume after kill -9 and
+//! SIGINT with byte-identical results, and refusals of mismatched parts and configs.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use crate::cli::{SMALL, rollcli, write_config};
+
+const FILES: [&str; 3] = ["summary.csv", "samples.csv", "trajectories.mcap"];
+
+fn ok(o: &std::process::Output) {
+    assert!(
+        o.status.success(),
+        "rollcli failed: {}\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn same_files(a: &Path, b: &Path) {
+    for f in FILES {
+        let (x, y) = (std::fs::read(a.join(f)), std::fs::read(b.join(f)));
+        assert!(
+            x.is_ok() && x.as_ref().ok() == y.as_ref().ok(),
+            "{f} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+#[test]
+fn shards_merge_into_exactly_the_files_of_one_run() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    write_config(d, SMALL);
+    ok(&rollcli(
+        d,
+        &["sweep", "study.toml", "--quiet", "-o", "whole"],
+    ));
+    for k in 0..3 {
+        ok(&rollcli(
+            d,
+            &[
+                "sweep",
+                "study.toml",
+                "--quiet",
+                "--shard",
+                &format!("{k}/3"),
+                "-o",
+                &format!("part{k}"),
+            ],
+        ));
+    }
+    // Parts in any order.
+    ok(&rollcli(
+        d,
+        &[
+            "merge", "part2", "part0", "part1", "-o", "merged", "--quiet",
+        ],
+    ));
+    same_files(&d.join("whole"), &d.join("merged"));
+    let run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("part1/run.json")).expect("run.json"))
+            .expect("json");
+    assert_eq!(run["shard"]["index"], 1);
+    assert_eq!(run["shard"]["count"], 3);
+}
+
+#[test]
+fn merge_refuses_foreign_overlapping_and_incomplete_parts() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    write_config(d, SMALL);
+    for k in 0..3 {
+        ok(&rollcli(
+            d,
+            &[
+                "sweep",
+                "study.toml",
+                "--quiet",
+                "--shard",
+                &format!("{k}/3"),
+                "-o",
+                &format!("p{k}"),
+            ],
+        ));
+    }
+    std::fs::write(
+        d.join("other.toml"),
+        SMALL.replace("seed = 11", "seed = 12"),
+    )
+    .expect("write");
+    ok(&rollcli(
+        d,
+        &[
+            "sweep",
+            "other.toml",
+            "--quiet",
+            "--shard",
+            "1/3",
+            "-o",
+            "q1",
+        ],
+    ));
+    let cases: [(&[&str], &str); 3] = [
+        (
+            &["merge", "p0", "q1", "p2", "-o", "m"],
+            "parts of different studies",
+        ),
+        (
+            &["merge", "p0", "p1", "p1", "p2", "-o", "m"],
+            "are both shard 1/3: the parts overlap",
+        ),
+        (&["merge", "p0", "p2", "-o", "m"], "shard(s) 1/3 missing"),
+    ];
+    for (args, msg) in cases {
+        let o = rollcli(d, args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(msg), "{args:?}: {err}");
+        assert!(!d.join("m").exists(), "{args:?} wrote output");
+    }
+}
+
+/// A study of 256 cells × 2048 samples × 1500 steps: a few seconds, in 8 chunks of cells.
+fn slow_study(d: &Path) {
+    let text = SMALL
+        .replace("samples = 12", "samples = 2048")
+        .replace("duration = 6.0", "duration = 3.0")
+        .replace(
+            "amplitude = [0.0, 0.3]",
+            "amplitude = { from = 0.0, to = 0.3, steps = 128 }",
+        )
+        .replace(
+            "trajectories = true",
+            "trajectories = true\nrecord_every = 50",
+        )
+        .replace("record_every = 5\n", "");
+    write_config(d, &text);
+}
+
+fn spawn_sweep(d: &Path, out: &str) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_rollcli"))
+        .current_dir(d)
+        .args(["sweep", "study.toml", "--quiet", "-o", out, "--resume"])
+        .env("ROLLCLI_CHECKPOINT_SECONDS", "0.05")
+        .env("ROLLCLI_SAMPLES_IN_FLIGHT", "2048")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("rollcli starts")
+}
+
+#[test]
+fn kill_9_at_random_moments_then_resume_gives_the_files_of_an_uninterrupted_run() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    slow_study(d);
+    ok(&rollcli(
+        d,
+        &["sweep", "study.toml", "--quiet", "-o", "clean"],
+    ));
+    // Kill at pseudo-random moments (a fixed LCG, so failures reproduce), then resume.
+    let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut kills = 0;
+    for _ in 0..6 {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        let wait = Duration::from_millis(150 + (seed >> 33) % 700);
+        let mut child = spawn_sweep(d, "killed");
+        std::thread::sleep(wait);
+        if child.try_wait().expect("status").is_none() {
+            child.kill().expect("kill -9");
+            kills += 1;
+        }
+        let _ = child.wait();
+        assert!(
+            !d.join("killed/summary.csv").exists() || d.join("killed/run.json").exists(),
+            "a killed sweep left a final file"
+        );
+    }
+    assert!(kills >= 3, "only {kills} kills landed while the sweep ran");
+    let o = spawn_sweep(d, "killed").wait_with_output().expect("resume");
+    ok(&o);
+    same_files(&d.join("clean"), &d.join("killed"));
+    assert!(
+        !d.join("killed/.partial").exists(),
+        "the checkpoint was not cleaned up"
+    );
+}
+
+#[test]
+fn sigint_stops_within_a_second_keeps_the_checkpoint_and_exits_130() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    slow_study(d);
+    let child = spawn_sweep(d, "out");
+    std::thread::sleep(Duration::from_millis(500));
+    let sent = Instant::now();
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill -INT");
+    assert!(kill.success());
+    let o = child.wait_with_output().expect("wait");
+    let took = sent.elapsed();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(took < Duration::from_secs(1), "took {took:?} to stop");
+    assert!(err.contains("--resume"), "{err}");
+    assert!(d.join("out/.partial/state.json").exists() && !d.join("out/summary.csv").exists());
+    // Without --resume or --force, an interrupted sweep is not overwritten.
+    let o = rollcli(d, &["sweep", "study.toml", "--quiet", "-o", "out"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("holds an interrupted sweep; pass --resume")
+    );
+    // A changed study cannot resume it.
+    std::fs::write(
+        d.join("changed.toml"),
+        std::fs::read_to_string(d.join("study.toml"))
+            .expect("read")
+            .replace("seed = 11", "seed = 99"),
+    )
+    .expect("write");
+    let o = rollcli(
+        d,
+        &["sweep", "changed.toml", "--quiet", "-o", "out", "--resume"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("different study"));
+    ok(&spawn_sweep(d, "out").wait_with_output().expect("resume"));
+    ok(&rollcli(
+        d,
+        &["sweep", "study.toml", "--quiet", "-o", "clean"],
+    ));
+    same_files(&d.join("clean"), &d.join("out"));
+}
