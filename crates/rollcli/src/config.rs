@@ -5,8 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
+use rollcore::studyfile;
 use rollcore::{ParamError, Study, StudySpec};
-use serde::Deserialize;
 
 /// A study file that cannot be used (exit code 2).
 #[derive(Debug, thiserror::Error)]
@@ -68,87 +68,23 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Study, ConfigError> {
 
 /// Parses study text; `path` only labels errors.
 pub fn parse(text: &str, path: &Path, overrides: &[String]) -> Result<StudySpec, ConfigError> {
-    let parse_err = |e: toml::de::Error| ConfigError::Parse {
+    let parse_err = |message: String| ConfigError::Parse {
         path: path.into(),
-        message: e.to_string().trim_end().to_string(),
-    };
-    let no_content = text.lines().all(|l| {
-        let l = l.trim();
-        l.is_empty() || l.starts_with('#')
-    });
-    if no_content {
-        return Err(ConfigError::Parse {
-            path: path.into(),
-            message: "the file is empty; a study needs at least samples, [sim], [plant], [wave], [actuator] and [[gains]] (see examples/)".into(),
-        });
-    }
-    if overrides.is_empty() {
-        // Deserializing straight from the text keeps line and column in every error.
-        return toml::from_str(text).map_err(parse_err);
-    }
-    let mut table: toml::Table = toml::from_str(text).map_err(parse_err)?;
-    for arg in overrides {
-        apply_override(&mut table, arg)?;
-    }
-    StudySpec::deserialize(toml::Value::Table(table)).map_err(|e| ConfigError::Parse {
-        path: path.into(),
-        message: format!("after --set: {}", e.to_string().trim_end()),
-    })
-}
-
-/// Applies `key=value`: a dotted key (`wave.omega`, `gains.0.k1`) and a TOML value.
-fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), ConfigError> {
-    let fail = |message: String| ConfigError::Override {
-        arg: arg.into(),
         message,
     };
-    let (key, value) = arg
-        .split_once('=')
-        .ok_or_else(|| fail("expected key=value, e.g. wave.omega=0.8".into()))?;
-    let (key, value) = (key.trim(), value.trim());
-    let parsed: toml::Table = toml::from_str(&format!("v = {value}")).map_err(|_| {
-        fail(format!(
-            "`{value}` is not a TOML value (strings need quotes)"
-        ))
-    })?;
-    let value = parsed
-        .get("v")
-        .cloned()
-        .ok_or_else(|| fail("missing value".into()))?;
-    let parts: Vec<&str> = key.split('.').collect();
-    if parts.iter().any(|p| p.is_empty()) {
-        return Err(fail(format!("`{key}` is not a dotted key")));
+    if overrides.is_empty() {
+        return studyfile::spec_from_text(text, "file").map_err(parse_err);
     }
-    let mut root = toml::Value::Table(std::mem::take(table));
-    let result = set_path(&mut root, &parts, value);
-    if let toml::Value::Table(t) = root {
-        *table = t;
+    // Check the text as a whole first (emptiness, line and column), then override.
+    studyfile::spec_from_text(text, "file").map_err(parse_err)?;
+    let mut table = studyfile::table_from_text(text).map_err(parse_err)?;
+    for arg in overrides {
+        studyfile::apply_override(&mut table, arg).map_err(|message| ConfigError::Override {
+            arg: arg.clone(),
+            message,
+        })?;
     }
-    result.map_err(fail)
-}
-
-/// Sets `parts` (table keys, or indices into lists) below `node`, creating tables.
-fn set_path(node: &mut toml::Value, parts: &[&str], value: toml::Value) -> Result<(), String> {
-    let Some((first, rest)) = parts.split_first() else {
-        *node = value;
-        return Ok(());
-    };
-    let child = match node {
-        toml::Value::Table(t) => t
-            .entry((*first).to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new())),
-        toml::Value::Array(items) => {
-            let len = items.len();
-            let idx: usize = first
-                .parse()
-                .map_err(|_| format!("a list needs an index here, not `{first}`"))?;
-            items
-                .get_mut(idx)
-                .ok_or_else(|| format!("the list has {len} entries, no index {idx}"))?
-        }
-        _ => return Err(format!("cannot set `{first}` inside a plain value")),
-    };
-    set_path(child, rest, value)
+    studyfile::spec_from_table(table).map_err(|e| parse_err(format!("after --set: {e}")))
 }
 
 #[cfg(test)]

@@ -185,7 +185,7 @@ fn main() -> ExitCode {
             ExitCode::from(1)
         }
         Err(Failure::Interrupted) => {
-            eprintln!("interrupted: the sweep stopped and wrote no output file");
+            eprintln!("interrupted");
             ExitCode::from(130)
         }
     }
@@ -193,21 +193,10 @@ fn main() -> ExitCode {
 
 /// Refuses a study whose cells in flight would not fit in the memory available now.
 fn check_memory(path: &Path, study: &Study, trajectories: bool) -> Result<(), Failure> {
-    let need = memory_estimate(study, DEFAULT_SAMPLES_IN_FLIGHT, trajectories).bytes;
-    if let Some(avail) = available_memory()
-        && need > 0.8 * avail
-    {
-        let gib = |b: f64| b / (1024.0 * 1024.0 * 1024.0);
-        return Err(Failure::Input(anyhow::anyhow!(
-            "{}: samples = {} needs about {:.1} GiB in memory (a cell's samples are held together for exact quantiles), \
-             but only {:.1} GiB are available; use fewer samples per cell",
-            path.display(),
-            study.samples(),
-            gib(need),
-            gib(avail)
-        )));
+    match rollcore::sweep::memory_shortfall(study, trajectories, available_memory()) {
+        Some(why) => Err(Failure::Input(anyhow::anyhow!("{}: {why}", path.display()))),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Memory available to a new allocation (Linux: MemAvailable of /proc/meminfo).

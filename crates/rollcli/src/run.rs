@@ -15,7 +15,7 @@ use rollcore::{Study, StudySpec, SweepOptions, run_cells_prepared, simulate_reco
 
 use crate::checkpoint::{self, State};
 use crate::output::csv::{samples_header, summary_header, summary_row, write_sample_rows};
-use crate::output::json::{RunInfo, ShardInfo, config_hash, write_run};
+use crate::output::json::{RunInfo, ShardInfo, write_run};
 use crate::output::mcap::{RecordedRun, write_mcap};
 use crate::{Failure, SweepArgs, check_memory, config, default_output, progress};
 
@@ -143,7 +143,7 @@ pub fn sweep(a: SweepArgs) -> Result<(), Failure> {
         )));
     }
     check_memory(&a.study.config, &study, want_mcap)?;
-    let hash = config_hash(&study);
+    let hash = study.config_hash();
     let fresh = State {
         config_hash: hash.clone(),
         shard: (k, n),
@@ -536,7 +536,7 @@ pub fn merge(parts: &[PathBuf], out: &Path, force: bool, quiet: bool) -> Result<
             first_dir.display()
         ))
     })?;
-    if config_hash(&study) != first.config_hash || study.n_cells() != first.cells {
+    if study.config_hash() != first.config_hash || study.n_cells() != first.cells {
         return Err(input(format!(
             "{}: run.json's study does not match its hash",
             first_dir.display()

@@ -10,6 +10,10 @@ use serde::{Deserialize, Serialize};
 use crate::error::{ParamError, check_above};
 use crate::lane::Lane;
 
+/// Largest accepted torque bound (plant units): far beyond any ship, small enough that
+/// ∫u² dt over 10¹² steps stays finite.
+pub const MAX_TORQUE: f64 = 1e140;
+
 /// Geometry and limits of the four-mass actuator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -63,11 +67,13 @@ impl UnbalancedMassActuator {
         check_above("actuator.eccentricity", self.eccentricity, 0.0, false)?;
         check_above("actuator.omega_max", self.omega_max, 0.0, false)?;
         check_above("actuator.torque_scale", self.torque_scale, 0.0, false)?;
-        if !self.max_torque().is_finite() {
+        if self.max_torque().is_nan() || self.max_torque() > MAX_TORQUE {
             return Err(ParamError::range(
                 "actuator.omega_max",
                 self.omega_max,
-                "a top speed whose torque 2 m |A| B omega_max^2 is finite",
+                format!(
+                    "a top speed whose torque 2 m |A| B omega_max^2 / torque_scale is at most {MAX_TORQUE:e}"
+                ),
             ));
         }
         Ok(())

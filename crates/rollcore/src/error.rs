@@ -5,7 +5,7 @@
 #[non_exhaustive]
 pub enum ParamError {
     /// A number outside its allowed range (or not finite).
-    #[error("{name} = {value} is out of range: expected {expected}")]
+    #[error("{name} = {} is out of range: expected {expected}", short(*value))]
     OutOfRange {
         /// Dotted name of the parameter, e.g. `actuator.omega_max`.
         name: String,
@@ -50,6 +50,15 @@ pub enum ParamError {
         /// The integration step.
         dt: f64,
     },
+}
+
+/// A number as written in a study file: exponent notation once it is very large or small.
+fn short(x: f64) -> String {
+    if x != 0.0 && x.is_finite() && !(1e-5..1e16).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 impl ParamError {

@@ -37,6 +37,7 @@ pub mod rng;
 pub mod simulate;
 pub mod stats;
 pub mod study;
+pub mod studyfile;
 pub mod sweep;
 pub mod table;
 pub mod trajectory;

@@ -51,6 +51,9 @@ impl Param {
                     .map(|i| {
                         if steps == 1 {
                             from
+                        } else if i == steps - 1 {
+                            // Exactly `to`: the formula can overshoot it by an ulp.
+                            to
                         } else {
                             from + (to - from) * (i as f64 / (steps - 1) as f64)
                         }
@@ -581,6 +584,25 @@ impl Study {
             ));
         }
         let specs = spec_params(&spec);
+        // The study's size, from the axes' lengths alone: refuse a huge grid before
+        // building any of it.
+        let n_cells = specs
+            .iter()
+            .flatten()
+            .fold(spec.gains.len().max(1) as f64, |n, p| {
+                n * match p {
+                    Param::List(v) => v.len().max(1) as f64,
+                    Param::Range { steps, .. } => (*steps).max(1) as f64,
+                    _ => 1.0,
+                }
+            });
+        if n_cells * spec.samples as f64 > MAX_TOTAL_SAMPLES {
+            return Err(ParamError::range(
+                "samples",
+                spec.samples as f64,
+                format!("at most {MAX_TOTAL_SAMPLES:e} samples in all ({n_cells:e} cells)"),
+            ));
+        }
         let mut sources = [Source::Fixed(0.0); 15];
         let mut axes = Vec::new();
         let mut dims = Vec::new();
@@ -646,11 +668,15 @@ impl Study {
             * hi(Key::OmegaMax)
             * hi(Key::OmegaMax)
             / lo(Key::TorqueScale);
-        if !t_max.is_finite() {
+        if t_max.is_nan() || t_max > crate::actuator::MAX_TORQUE {
             return Err(ParamError::range(
                 "actuator.omega_max",
                 hi(Key::OmegaMax),
-                "an actuator whose largest torque 2 m |A| B omega_max^2 / torque_scale is finite (use bounded distributions)",
+                format!(
+                    "an actuator whose largest torque 2 m |A| B omega_max^2 / torque_scale is at most {:e} \
+                     (here up to {t_max:e} over the study's ranges)",
+                    crate::actuator::MAX_TORQUE
+                ),
             ));
         }
         let (beta_lo, beta_hi) = bounds(Key::Beta as usize);
@@ -722,13 +748,6 @@ impl Study {
         let n_cells = axes
             .iter()
             .fold(spec.gains.len() as f64, |n, a| n * a.values.len() as f64);
-        if n_cells * spec.samples as f64 > MAX_TOTAL_SAMPLES {
-            return Err(ParamError::range(
-                "samples",
-                spec.samples as f64,
-                format!("at most {MAX_TOTAL_SAMPLES:e} samples in all ({n_cells} cells)"),
-            ));
-        }
         Ok(Self {
             n_cells: n_cells as u64,
             spec,
@@ -743,6 +762,16 @@ impl Study {
     /// The study file this was built from.
     pub fn spec(&self) -> &StudySpec {
         &self.spec
+    }
+
+    /// FNV-1a 64 hash of the resolved study's canonical JSON, as 16 hex digits: the
+    /// identity of a study in `run.json`, checkpoints and shards.
+    pub fn config_hash(&self) -> String {
+        let text = serde_json::to_string(&self.spec).unwrap_or_default();
+        let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        });
+        format!("{h:016x}")
     }
 
     /// Simulation settings.

@@ -208,3 +208,24 @@ pub fn memory_estimate(
         bytes: in_flight * bytes_per_sample(study.dims().len()) as f64 + worst,
     }
 }
+
+/// Why a sweep of `study` would not fit in `available` bytes (with a margin of 20 %), in
+/// words naming `samples`; None if it fits or `available` is unknown.
+pub fn memory_shortfall(
+    study: &Study,
+    trajectories: bool,
+    available: Option<f64>,
+) -> Option<String> {
+    let need = memory_estimate(study, DEFAULT_SAMPLES_IN_FLIGHT, trajectories).bytes;
+    let avail = available?;
+    let gib = |b: f64| b / (1024.0 * 1024.0 * 1024.0);
+    (need > 0.8 * avail).then(|| {
+        format!(
+            "samples = {} needs about {:.1} GiB in memory (a cell's samples are held together for exact quantiles), \
+             but only {:.1} GiB are available; use fewer samples per cell",
+            study.samples(),
+            gib(need),
+            gib(avail)
+        )
+    })
+}

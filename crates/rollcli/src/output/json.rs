@@ -2,7 +2,6 @@
 
 use std::path::Path;
 
-use rollcore::Study;
 use serde::Serialize;
 
 use super::write_atomically;
@@ -63,15 +62,6 @@ pub struct ShardInfo {
     pub first_cell: u64,
     /// One past the last cell computed.
     pub end_cell: u64,
-}
-
-/// FNV-1a hash of the study's canonical JSON form.
-pub fn config_hash(study: &Study) -> String {
-    let text = serde_json::to_string(study.spec()).unwrap_or_default();
-    let h = text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    });
-    format!("{h:016x}")
 }
 
 /// Writes `run.json` atomically.
