@@ -1,14 +1,37 @@
 #!/usr/bin/env bash
 # Runs every test of rollstab: Rust unit, integration and doc tests, then the Python
-# tests (pytest) against the release build of rollcli. Python packages go into .venv.
+# tests (pytest) against the release build of rollcli and the rollpy wheel. Python
+# packages, and rollpy itself, go into .venv.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
-.venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
+pip_install() {
+  .venv/bin/python -m pip install --quiet --disable-pip-version-check "$@"
+}
+pip_install -r tests/python/requirements.txt
+# rollpy's build and test tools: maturin builds the wheel, mypy's stubtest checks the
+# type stubs, Dask runs rollpy.distributed's tests.
+pip_install "maturin>=1.9.4,<2" "numpy>=1.23" mypy "dask[distributed]>=2024.1"
 
+# rollpy has no Rust tests (it is tested through pytest below), so the workspace's
+# `cargo test` needs no libpython.
 cargo test --workspace --locked
 cargo build --release --locked -p rollcli
+
+# Build the abi3 wheel of rollpy and install it, replacing any earlier (or editable)
+# install. The same command installs it by hand (see crates/rollpy/README.md).
+rm -rf target/rollpy-wheel
+.venv/bin/maturin build --release --locked --quiet -m crates/rollpy/Cargo.toml \
+  --interpreter .venv/bin/python -o target/rollpy-wheel
+pip_install --force-reinstall --no-deps target/rollpy-wheel/rollpy-*.whl
+# The stubs against the installed module, run from outside the source tree so that
+# crates/rollpy/python/rollpy cannot shadow it.
+repo="$PWD"
+(cd "${TMPDIR:-/tmp}" && "$repo/.venv/bin/python" -m mypy.stubtest rollpy \
+  --mypy-config-file "$repo/crates/rollpy/pyproject.toml" \
+  --allowlist "$repo/crates/rollpy/stubtest-allowlist.txt")
+
 ROLLCLI="$PWD/target/release/rollcli" .venv/bin/python -m pytest -q tests/python

@@ -1,0 +1,484 @@
+"""rollpy: Monte Carlo robustness studies of an unbalanced-mass ship-roll stabilizer.
+
+The Rust engine of ``rollcli`` (rollcore), from Python, with the same numbers:
+
+- :func:`sweep` runs a study (every cell x sample) and returns its summary and sample
+  tables as dicts of numpy arrays (:class:`SweepResult`), equal to rollcli's
+  ``summary.csv`` and ``samples.csv`` value for value.
+- :func:`simulate` replays one sample with its trajectory, as ``rollcli simulate``.
+- :func:`run_batch` simulates per-sample parameter arrays of your own design (SALib,
+  ``scipy.stats.qmc``, ...) on all cores.
+- :func:`validate` checks a study and tells its size.
+- :mod:`rollpy.distributed` runs a sweep on a Dask cluster, with the local result.
+
+A study (``config``) is one of:
+
+- a path (``str`` naming an existing file, or any ``os.PathLike``) of a TOML study file,
+- a TOML string (any ``str`` that is not an existing file and holds a newline or ``=``),
+- a dict of the same schema, e.g. ``{"samples": 100, "sim": {"dt": 1e-3, ...},
+  "gains": [{"name": "paper", "k1": 2, "k2": 3}], ...}`` (ints and floats both work;
+  a ``None`` value means "absent": the default applies).
+
+See the README of the repository for the schema. Every long call releases the GIL,
+runs on ``threads`` worker threads (default: all cores), and stops on Ctrl-C with
+``KeyboardInterrupt``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional, Tuple, Union
+
+import numpy as np
+
+from . import _rollpy
+from ._rollpy import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas
+
+__version__: str = _rollpy.__version__
+
+__all__ = [
+    "ConfigError",
+    "SweepResult",
+    "Simulation",
+    "sweep",
+    "simulate",
+    "run_batch",
+    "validate",
+    "BATCH_KEYS",
+    "__version__",
+]
+
+Config = Union[str, "os.PathLike[str]", Mapping[str, Any]]
+"""A study: a path, a TOML string or a dict of the CLI's schema."""
+
+Progress = Union[bool, Callable[[int, float], object], None]
+
+
+def _source(config: Config) -> Tuple[Any, Optional[str]]:
+    """The study as TOML text or a dict for the extension, and its label for messages."""
+    if isinstance(config, Mapping):
+        return _plain(config, ""), None
+    if isinstance(config, os.PathLike):
+        path = os.fspath(config)
+        return _read(str(path)), str(path)
+    if isinstance(config, str):
+        if os.path.isfile(config) or not ("\n" in config or "=" in config):
+            return _read(config), config
+        return config, None
+    raise TypeError(
+        f"config must be a path, a TOML string or a dict, not {type(config).__name__}"
+    )
+
+
+def _read(path: str) -> str:
+    """The text of a study file (FileNotFoundError and other OSErrors pass through)."""
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        e = ConfigError(f"cannot read the study file {path}: stream did not contain valid UTF-8")
+        e.key, e.value, e.expected = None, None, "a UTF-8 text file"
+        raise e from None
+
+
+def _plain(value: Any, key: str) -> Any:
+    """A config value made of plain dict, list, bool, int, float and str (numpy scalars
+    and arrays become Python numbers and lists)."""
+    if isinstance(value, Mapping):
+        out = {}
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise TypeError(f"config keys must be strings, not {type(k).__name__} ({k!r})")
+            out[k] = _plain(v, f"{key}.{k}" if key else k)
+        return out
+    if isinstance(value, (bool, int, float, str)) or value is None:
+        return value
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist(), key)
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v, f"{key}.{i}") for i, v in enumerate(value)]
+    raise TypeError(
+        f"config key {key}: a {type(value).__name__} ({value!r}) is not a study value; "
+        "expected a number, a bool, a string, a list or a dict"
+    )
+
+
+class _StderrProgress:
+    """A progress line on stderr (tqdm's bar when tqdm is installed)."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.started = time.monotonic()
+        self.bar: Any = None
+        self.last = 0.0
+        try:
+            from tqdm.auto import tqdm
+        except ImportError:
+            self.tqdm = None
+        else:
+            self.tqdm = tqdm
+
+    def __call__(self, done: int, total: float) -> None:
+        if self.tqdm is not None:
+            if self.bar is None:
+                self.bar = self.tqdm(total=total, desc=self.label, unit="sample-steps", unit_scale=True)
+            self.bar.update(done - self.bar.n)
+            return
+        elapsed = time.monotonic() - self.started
+        frac = done / total if total else 1.0
+        rate = done / elapsed if elapsed > 0 else 0.0
+        eta = (total - done) / rate if rate > 0 else math.inf
+        eta_s = f"{eta:.0f} s" if math.isfinite(eta) else "?"
+        sys.stderr.write(
+            f"\r{self.label}: {100 * frac:5.1f} %  {rate:.3e} sample-steps/s  ETA {eta_s}   "
+        )
+        sys.stderr.flush()
+
+    def close(self, done: bool) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        elif self.tqdm is None:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _frame(columns: Mapping[str, np.ndarray]) -> "pandas.DataFrame":
+    try:
+        import pandas as pd
+    except ImportError as e:  # pragma: no cover - exercised only without pandas
+        raise ImportError(
+            "pandas is needed for DataFrames: pip install pandas (or rollpy[pandas]); "
+            "the columns are also available as numpy arrays in .summary and .samples"
+        ) from e
+    return pd.DataFrame(dict(columns))
+
+
+@dataclass
+class SweepResult:
+    """The result of :func:`sweep`.
+
+    Attributes:
+        summary: one entry per column of rollcli's ``summary.csv``, in its order: name
+            -> numpy array with one value per cell (int64, float64 with NaN where a
+            statistic is undefined, or object arrays of str for ``gains``).
+        samples: the same for ``samples.csv`` (one value per sample, bool for flags),
+            or None when the sweep ran with ``samples=False``.
+        run: the run's metadata, the fields of rollcli's ``run.json``: ``version``,
+            ``config_hash`` (equal to the CLI's for the same study), ``config`` (the
+            fully resolved study), ``seed``, ``cells``, ``cell_range``,
+            ``samples_per_cell``, ``steps_per_sample``, ``axes``, ``sampled``,
+            ``capsized``, ``diverged``, ``sample_steps``, ``wall_seconds``,
+            ``sample_steps_per_second``, ``threads``, ``isa``.
+    """
+
+    summary: dict[str, np.ndarray]
+    samples: Optional[dict[str, np.ndarray]]
+    run: dict[str, Any] = field(default_factory=dict)
+
+    def summary_frame(self) -> "pandas.DataFrame":
+        """The summary as a pandas DataFrame (needs pandas)."""
+        return _frame(self.summary)
+
+    def samples_frame(self) -> "pandas.DataFrame":
+        """The samples table as a pandas DataFrame (needs pandas; raises ValueError
+        when the sweep ran with ``samples=False``)."""
+        if self.samples is None:
+            raise ValueError("this sweep ran with samples=False: it has no samples table")
+        return _frame(self.samples)
+
+    def to_pandas(self) -> "Tuple[pandas.DataFrame, Optional[pandas.DataFrame]]":
+        """``(summary_frame, samples_frame)``; the second is None without samples."""
+        return self.summary_frame(), (None if self.samples is None else self.samples_frame())
+
+
+def _threads(threads: Optional[int]) -> Optional[int]:
+    if threads is None:
+        return None
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)):
+        raise TypeError(f"threads must be an int or None, not {type(threads).__name__}")
+    if threads < 1:
+        raise ValueError(f"threads = {threads}: expected at least 1 (or None for all cores)")
+    return int(threads)
+
+
+def sweep(
+    config: Config,
+    *,
+    threads: Optional[int] = None,
+    progress: Progress = False,
+    samples: bool = True,
+    cells: Optional[Tuple[int, int]] = None,
+) -> SweepResult:
+    """Runs a study: every cell of its grid x its Monte Carlo samples, in parallel.
+
+    Args:
+        config: the study (a path, a TOML string or a dict; see the module's doc).
+        threads: worker threads (default: all cores). Results do not depend on it.
+        progress: True for a progress bar on stderr (tqdm's when installed), or a
+            callable ``f(done_sample_steps, total_sample_steps)`` called about every
+            0.1 s and once at the end with ``done == total``.
+        samples: also return the samples table (one row per sample); False saves its
+            memory.
+        cells: ``(start, stop)`` to run only cells ``start <= cell < stop`` (a shard);
+            default all. The rows keep their global cell index.
+
+    Returns:
+        A :class:`SweepResult` whose tables equal rollcli's CSV files for the same study.
+
+    Raises:
+        ConfigError: the study is invalid (the message names key, value, expectation).
+        FileNotFoundError: the study file does not exist.
+        MemoryError: the sweep (with its samples table) would not fit in memory.
+        KeyboardInterrupt: Ctrl-C; the workers stop within milliseconds.
+    """
+    source, label = _source(config)
+    if cells is not None:
+        start, stop = (int(c) for c in cells)
+        if start < 0 or stop < 0:
+            raise ValueError(f"cells = {cells!r}: expected 0 <= start <= stop")
+        cells = (start, stop)
+    reporter: Any
+    if progress is True:
+        reporter = _StderrProgress("rollpy.sweep")
+    elif progress is False or progress is None:
+        reporter = None
+    elif callable(progress):
+        reporter = progress
+    else:
+        raise TypeError("progress must be a bool or a callable(done, total)")
+    ok = False
+    try:
+        out = _rollpy.sweep(
+            source,
+            label,
+            cells=cells,
+            threads=_threads(threads),
+            samples=bool(samples),
+            progress=reporter,
+        )
+        run = json.loads(out["run"])
+        if reporter is not None:
+            reporter(int(run["sample_steps"]), run["sample_steps"])
+        ok = True
+    finally:
+        if isinstance(reporter, _StderrProgress):
+            reporter.close(ok)
+    return SweepResult(summary=out["summary"], samples=out["samples"], run=run)
+
+
+@dataclass
+class Simulation:
+    """One replayed sample (:func:`simulate`).
+
+    Attributes:
+        cell, sample: which sample of the study.
+        params: its fully resolved parameters (nested dict, as ``rollcli simulate``).
+        metrics: its metrics (dict; None for an undefined time), equal to its row of
+            the samples table and to ``rollcli simulate``'s JSON.
+        trajectory: every ``every``-th sample point as numpy arrays ``t``, ``alpha``,
+            ``rate``, ``moment`` (the true wave moment), ``u_cmd``, ``u``, ``omega``,
+            ``sign_a`` (float64) and ``saturated`` (bool); None with ``record=False``.
+    """
+
+    cell: int
+    sample: int
+    params: dict[str, Any]
+    metrics: dict[str, Any]
+    trajectory: Optional[dict[str, np.ndarray]]
+
+    def trajectory_frame(self) -> "pandas.DataFrame":
+        """The trajectory as a pandas DataFrame (needs pandas)."""
+        if self.trajectory is None:
+            raise ValueError("this replay ran with record=False: it has no trajectory")
+        return _frame(self.trajectory)
+
+
+def simulate(
+    config: Config,
+    *,
+    cell: int = 0,
+    sample: int = 0,
+    record: bool = True,
+    every: Optional[int] = None,
+) -> Simulation:
+    """Replays sample ``sample`` of cell ``cell`` exactly, as ``rollcli simulate``.
+
+    Args:
+        config: the study (a path, a TOML string or a dict).
+        cell: cell index (row of the summary).
+        sample: sample index within the cell.
+        record: also record the trajectory.
+        every: keep every n-th sample point (default: the study's output.record_every).
+
+    Raises:
+        ConfigError: the study is invalid. ValueError: cell, sample or every out of range.
+    """
+    source, label = _source(config)
+    for name, v in (("cell", cell), ("sample", sample)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise TypeError(f"{name} must be an int, not {type(v).__name__}")
+        if v < 0:
+            raise ValueError(f"{name} = {v} is out of range: expected a non-negative index")
+    if every is not None:
+        if isinstance(every, bool) or not isinstance(every, (int, np.integer)):
+            raise TypeError(f"every must be an int or None, not {type(every).__name__}")
+        if every < 1:
+            raise ValueError(f"every = {every}: expected at least 1")
+        every = int(every)
+    out = _rollpy.simulate(source, label, cell=int(cell), sample=int(sample), record=bool(record), every=every)
+    report = json.loads(out["report"])
+    return Simulation(
+        cell=report["cell"],
+        sample=report["sample"],
+        params=report["params"],
+        metrics=report["metrics"],
+        trajectory=out["trajectory"],
+    )
+
+
+def validate(config: Config) -> dict[str, Any]:
+    """Checks a study without running it, as ``rollcli validate``.
+
+    Returns:
+        A dict with ``cells``, ``gain_sets``, ``axes`` (key and values of each grid
+        axis), ``samples_per_cell``, ``design``, ``sampled`` (the drawn parameters),
+        ``total_samples``, ``steps_per_sample``, ``sample_steps``, ``memory_bytes`` and
+        ``samples_in_flight`` (what a sweep holds at once, without its samples table),
+        ``config_hash`` and ``config`` (the fully resolved study).
+
+    Raises:
+        ConfigError: the study is invalid.
+    """
+    source, label = _source(config)
+    report: dict[str, Any] = json.loads(_rollpy.validate(source, label))
+    return report
+
+
+#: The per-sample inputs of :func:`run_batch` and the study key each one is.
+BATCH_KEYS: dict[str, str] = dict(_rollpy.BATCH_INPUTS)
+
+_BATCH_DEFAULTS: dict[str, Optional[float]] = {
+    "phase": 0.0,
+    "ramp_time": 0.0,
+    "estimate_amplitude": None,
+    "estimate_omega": None,
+    "estimate_phase": None,
+    "torque_scale": 1.0,
+    "alpha0": 0.0,
+    "rate0": 0.0,
+}
+
+
+def _as_input(name: str, value: Any) -> np.ndarray:
+    a = np.asarray(value)
+    if a.dtype.kind not in "iuf":
+        raise TypeError(
+            f"{name} must be a real number or an array of real numbers, not an array of dtype {a.dtype}"
+        )
+    if a.ndim > 1:
+        raise ValueError(f"{name} must be a number or a 1-D array, not an array of shape {a.shape}")
+    return a
+
+
+def run_batch(
+    *,
+    dt: float,
+    duration: float,
+    beta: Any,
+    amplitude: Any,
+    omega: Any,
+    k1: Any,
+    k2: Any,
+    mass: Any,
+    arm: Any,
+    eccentricity: Any,
+    omega_max: Any,
+    phase: Any = 0.0,
+    ramp_time: Any = 0.0,
+    estimate_amplitude: Any = None,
+    estimate_omega: Any = None,
+    estimate_phase: Any = None,
+    torque_scale: Any = 1.0,
+    alpha0: Any = 0.0,
+    rate0: Any = 0.0,
+    settling_band: Optional[float] = None,
+    settling_relative: Optional[float] = None,
+    settling_dwell: float = 0.0,
+    capsize_threshold: float = 1.0,
+    control_period: Optional[float] = None,
+    allow_unstable: bool = False,
+    threads: Optional[int] = None,
+) -> dict[str, np.ndarray]:
+    """Simulates samples whose parameters you give as arrays, on all cores.
+
+    Each per-sample parameter is a number or a 1-D array; they are broadcast against
+    each other (numpy rules) to n samples. The names are those of the study file:
+    ``beta`` (plant.beta), ``amplitude``, ``omega``, ``phase``, ``ramp_time`` (wave.*),
+    ``estimate_amplitude``, ``estimate_omega``, ``estimate_phase`` (the controller's
+    estimate; default: the true wave, exact knowledge), ``k1``, ``k2`` (gains),
+    ``mass``, ``arm``, ``eccentricity``, ``omega_max``, ``torque_scale`` (actuator.*),
+    ``alpha0``, ``rate0`` (initial.alpha, initial.rate). :data:`BATCH_KEYS` maps each
+    to its study key.
+
+    The simulation settings are those of ``[sim]``: ``dt``, ``duration``,
+    ``settling_band`` (default 0.01) or ``settling_relative``, ``settling_dwell``,
+    ``capsize_threshold``, ``control_period`` (None: continuous control).
+
+    Every sample is checked first; gains that violate (17) are refused unless
+    ``allow_unstable``. The engine and the metrics are the sweep's: the same parameters
+    give the same bits as in :func:`sweep`'s samples table.
+
+    Returns:
+        The metric columns of the samples table, name -> array of n: ``capsized``,
+        ``capsize_time`` (NaN if not capsized), ``diverged``, ``settled``,
+        ``settling_time`` (NaN if not settled), ``peak_abs_alpha``, ``rms_alpha``,
+        ``saturated_fraction``, ``saturation_episodes`` (int64), ``peak_omega``,
+        ``control_effort``, ``run_time``, ``final_alpha``, ``final_rate``.
+
+    Raises:
+        TypeError: a parameter that is not real numbers.
+        ValueError: shapes that do not broadcast or are not 1-D.
+        ConfigError: a sample or setting outside the model's domain; the message names
+            the sample index (attribute ``index``), the key and the expectation.
+    """
+    given = dict(
+        beta=beta, amplitude=amplitude, omega=omega, phase=phase, ramp_time=ramp_time,
+        estimate_amplitude=estimate_amplitude, estimate_omega=estimate_omega,
+        estimate_phase=estimate_phase, k1=k1, k2=k2, mass=mass, arm=arm,
+        eccentricity=eccentricity, omega_max=omega_max, torque_scale=torque_scale,
+        alpha0=alpha0, rate0=rate0,
+    )
+    for est, wave in (("estimate_amplitude", "amplitude"), ("estimate_omega", "omega"), ("estimate_phase", "phase")):
+        if given[est] is None:
+            given[est] = given[wave]
+    arrays = {name: _as_input(name, given[name]) for name in BATCH_KEYS}
+    try:
+        (n,) = np.broadcast_shapes(*(a.shape for a in arrays.values()), (1,))
+    except ValueError:
+        shapes = ", ".join(f"{k}: {a.shape}" for k, a in arrays.items() if a.ndim == 1 and a.shape[0] != 1)
+        raise ValueError(f"the parameter arrays do not broadcast to one length ({shapes})") from None
+    inputs = [np.ascontiguousarray(a, dtype=np.float64).reshape(-1) for a in arrays.values()]
+    settings: dict[str, Any] = {}
+    for name, v in (("dt", dt), ("duration", duration), ("settling_dwell", settling_dwell),
+                    ("capsize_threshold", capsize_threshold), ("settling_band", settling_band),
+                    ("settling_relative", settling_relative), ("control_period", control_period)):
+        if v is None:
+            settings[name] = None
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+            raise TypeError(f"{name} must be a number, not {type(v).__name__}")
+        settings[name] = float(v)
+    out: dict[str, np.ndarray] = _rollpy.run_batch(
+        inputs, int(n), allow_unstable=bool(allow_unstable), threads=_threads(threads), **settings
+    )
+    return out

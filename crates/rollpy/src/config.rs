@@ -1,0 +1,173 @@
+//! A study from Python: TOML text or a dict of the CLI's schema → validated [`Study`].
+//!
+//! The same steps as `rollcli`'s `config.rs`: TOML text is deserialized straight into a
+//! [`StudySpec`] (errors keep line and column), a dict is turned into a TOML table and
+//! deserialized from it (as `rollcli --set` does), then [`Study::new`] validates it.
+
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+use rollcore::studyfile;
+use rollcore::{ParamError, Study, StudySpec};
+
+pyo3::create_exception!(
+    rollpy,
+    ConfigError,
+    PyValueError,
+    "A study or parameter that cannot be used. The message names the key, the value and \
+     what was expected; the attributes `key`, `value` and `expected` hold them (None when \
+     the error is not about one value, e.g. a TOML syntax error)."
+);
+
+/// A [`ConfigError`] with its message and the key, value and expectation when known.
+pub fn config_error(
+    py: Python<'_>,
+    message: String,
+    key: Option<String>,
+    value: Option<Py<PyAny>>,
+    expected: Option<String>,
+) -> PyErr {
+    let err = ConfigError::new_err(message);
+    let v = err.value(py);
+    // Setting attributes on a fresh exception instance cannot fail in practice; if it
+    // did, the message still says everything.
+    let _ = v.setattr("key", key);
+    let _ = v.setattr("value", value);
+    let _ = v.setattr("expected", expected);
+    err
+}
+
+/// A [`ConfigError`] from a core [`ParamError`], prefixed with `label: `.
+pub fn param_error(py: Python<'_>, label: &str, e: &ParamError) -> PyErr {
+    param_error_message(py, format!("{label}{e}"), e)
+}
+
+/// A [`ConfigError`] with this message and the key, value and expectation of `e`.
+pub fn param_error_message(py: Python<'_>, message: String, e: &ParamError) -> PyErr {
+    let (key, value, expected): (Option<String>, Option<Py<PyAny>>, Option<String>) = match e {
+        ParamError::OutOfRange {
+            name,
+            value,
+            expected,
+        } => (
+            Some(name.clone()),
+            Some(PyFloat::new(py, *value).into_any().unbind()),
+            Some(expected.clone()),
+        ),
+        ParamError::Invalid {
+            name,
+            value,
+            expected,
+        } => (
+            Some(name.clone()),
+            Some(PyString::new(py, value).into_any().unbind()),
+            Some(expected.clone()),
+        ),
+        ParamError::UnstableGains { k1, .. } => (
+            Some("gains".to_string()),
+            Some(PyFloat::new(py, *k1).into_any().unbind()),
+            Some("beta + k1 > 0 and 1 + k2 > 0".to_string()),
+        ),
+        ParamError::NotMultipleOfStep { name, value, dt } => (
+            Some(name.clone()),
+            Some(PyFloat::new(py, *value).into_any().unbind()),
+            Some(format!("a whole multiple of dt = {dt}")),
+        ),
+        _ => (None, None, None),
+    };
+    config_error(py, message, key, value, expected)
+}
+
+/// `"{label}: "`, or nothing when there is no label.
+fn prefix(label: Option<&str>) -> String {
+    label.map_or(String::new(), |l| format!("{l}: "))
+}
+
+/// Parses TOML text or a dict (`config`) into a validated study. `label` (the file's
+/// path, if any) starts every message, as in the CLI.
+pub fn load(py: Python<'_>, config: &Bound<'_, PyAny>, label: Option<&str>) -> PyResult<Study> {
+    let pre = prefix(label);
+    let parse = |message: String| config_error(py, format!("{pre}{message}"), None, None, None);
+    let spec: StudySpec = if let Ok(text) = config.cast::<PyString>() {
+        let text = text.to_cow()?;
+        let what = if label.is_some() { "file" } else { "study" };
+        studyfile::spec_from_text(&text, what).map_err(parse)?
+    } else if let Ok(dict) = config.cast::<PyDict>() {
+        let table = to_table(dict, "")?;
+        studyfile::spec_from_table(table).map_err(parse)?
+    } else {
+        return Err(PyTypeError::new_err(format!(
+            "config must be a path, a TOML string or a dict, not {}",
+            config.get_type().name()?
+        )));
+    };
+    Study::new(spec).map_err(|e| param_error(py, &pre, &e))
+}
+
+fn to_table(dict: &Bound<'_, PyDict>, path: &str) -> PyResult<toml::Table> {
+    let mut table = toml::Table::new();
+    for (k, v) in dict.iter() {
+        let Ok(key) = k.cast::<PyString>() else {
+            return Err(PyTypeError::new_err(format!(
+                "config keys must be strings, not {} ({}) in {}",
+                k.get_type().name()?,
+                k.repr()?,
+                if path.is_empty() { "the study" } else { path }
+            )));
+        };
+        let key = key.to_str()?.to_string();
+        let sub = if path.is_empty() {
+            key.clone()
+        } else {
+            format!("{path}.{key}")
+        };
+        if v.is_none() {
+            // An absent key: the default applies (TOML has no null).
+            continue;
+        }
+        table.insert(key, to_toml(&v, &sub)?);
+    }
+    Ok(table)
+}
+
+/// A Python value as a TOML value: dicts, lists and tuples, bool, int, float and str.
+fn to_toml(v: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
+    if v.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(v.extract()?));
+    }
+    if v.is_instance_of::<PyInt>() {
+        return match v.extract::<i64>() {
+            Ok(i) => Ok(toml::Value::Integer(i)),
+            Err(_) => Ok(toml::Value::Float(v.extract::<f64>()?)),
+        };
+    }
+    if v.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(v.extract()?));
+    }
+    if let Ok(s) = v.cast::<PyString>() {
+        return Ok(toml::Value::String(s.to_str()?.to_string()));
+    }
+    if let Ok(d) = v.cast::<PyDict>() {
+        return Ok(toml::Value::Table(to_table(d, path)?));
+    }
+    let items: Option<Vec<Bound<'_, PyAny>>> = if let Ok(l) = v.cast::<PyList>() {
+        Some(l.iter().collect())
+    } else if let Ok(t) = v.cast::<PyTuple>() {
+        Some(t.iter().collect())
+    } else {
+        None
+    };
+    if let Some(items) = items {
+        let values = items
+            .iter()
+            .enumerate()
+            .map(|(i, x)| to_toml(x, &format!("{path}.{i}")))
+            .collect::<PyResult<Vec<_>>>()?;
+        return Ok(toml::Value::Array(values));
+    }
+    Err(PyTypeError::new_err(format!(
+        "config key {path}: a {} ({}) is not a study value; expected a number, a bool, a string, a list or a dict",
+        v.get_type().name()?,
+        v.repr()?
+    )))
+}
