@@ -124,20 +124,22 @@ fn merge_refuses_foreign_overlapping_and_incomplete_parts() {
     }
 }
 
-/// A study of 256 cells × 2048 samples × 1500 steps: a few seconds, in 8 chunks of cells.
+/// A study of 64 cells × 512 samples × 1000 steps: about a second, in 16 chunks of
+/// 4 cells (with ROLLCLI_SAMPLES_IN_FLIGHT = 2048, as `spawn_sweep` sets).
 fn slow_study(d: &Path) {
     let text = SMALL
-        .replace("samples = 12", "samples = 2048")
-        .replace("duration = 6.0", "duration = 3.0")
+        .replace("samples = 12", "samples = 512")
+        .replace("duration = 6.0", "duration = 2.0")
         .replace(
             "amplitude = [0.0, 0.3]",
-            "amplitude = { from = 0.0, to = 0.3, steps = 128 }",
+            "amplitude = { from = 0.0, to = 0.3, steps = 32 }",
         )
         .replace(
             "trajectories = true",
             "trajectories = true\nrecord_every = 50",
         )
         .replace("record_every = 5\n", "");
+    assert!(text.contains("steps = 32") && text.contains("duration = 2.0"));
     write_config(d, &text);
 }
 
@@ -169,7 +171,7 @@ fn kill_9_at_random_moments_then_resume_gives_the_files_of_an_uninterrupted_run(
         seed = seed
             .wrapping_mul(6_364_136_223_846_793_005)
             .wrapping_add(1_442_695_040_888_963_407);
-        let wait = Duration::from_millis(150 + (seed >> 33) % 700);
+        let wait = Duration::from_millis(100 + (seed >> 33) % 400);
         let mut child = spawn_sweep(d, "killed");
         std::thread::sleep(wait);
         if child.try_wait().expect("status").is_none() {
@@ -238,4 +240,79 @@ fn sigint_stops_within_a_second_keeps_the_checkpoint_and_exits_130() {
         &["sweep", "study.toml", "--quiet", "-o", "clean"],
     ));
     same_files(&d.join("clean"), &d.join("out"));
+}
+
+/// Mounts a tmpfs of `size` with `opts` at `dir` (root only); unmounted on drop.
+struct Tmpfs(std::path::PathBuf);
+
+impl Tmpfs {
+    fn mount(dir: &Path, opts: &str) -> Option<Self> {
+        let uid = Command::new("id").arg("-u").output().ok()?;
+        if String::from_utf8_lossy(&uid.stdout).trim() != "0" {
+            eprintln!("not root: the full-disk and read-only-disk checks need to mount a tmpfs");
+            return None;
+        }
+        std::fs::create_dir_all(dir).expect("mount point");
+        let st = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", opts, "tmpfs"])
+            .arg(dir)
+            .status()
+            .expect("mount runs");
+        assert!(
+            st.success(),
+            "root could not mount a tmpfs at {}",
+            dir.display()
+        );
+        Some(Self(dir.to_path_buf()))
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_full_or_read_only_disk_is_a_clear_runtime_error_and_leaves_no_final_file() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    write_config(d, &SMALL.replace("samples = 12", "samples = 400"));
+    for (opts, msg) in [
+        ("size=64k", "No space left on device"),
+        ("ro,size=1m", "Read-only file system"),
+    ] {
+        let mnt = d.join(format!("disk-{}", opts.len()));
+        let Some(_fs) = Tmpfs::mount(&mnt, opts) else {
+            return;
+        };
+        let out = mnt.join("out");
+        let o = rollcli(
+            d,
+            &[
+                "sweep",
+                "study.toml",
+                "--quiet",
+                "-o",
+                out.to_str().expect("utf-8"),
+            ],
+        );
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{opts}: {err}");
+        assert!(
+            err.starts_with("error: ") && err.contains(msg),
+            "{opts}: {err}"
+        );
+        for f in [
+            "summary.csv",
+            "samples.csv",
+            "run.json",
+            "trajectories.mcap",
+        ] {
+            assert!(
+                !out.join(f).exists(),
+                "{opts}: {f} exists after a failed sweep"
+            );
+        }
+    }
 }

@@ -4,4 +4,5 @@
 mod cli;
 mod cli_errors;
 mod oracles;
+mod props;
 mod resume;

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Time-bounded fuzzing of study-file parsing and validation.
+#
+# With nightly Rust and cargo-fuzz (`cargo install cargo-fuzz`): libFuzzer runs the target
+# fuzz/fuzz_targets/config.rs for FUZZ_SECONDS (default 60), seeded with examples/*.toml and
+# tests/bad_configs/*.toml, with the dictionary fuzz/config.dict. A crash leaves its input in
+# fuzz/artifacts/config/ and fails the script.
+#
+# Otherwise (or with FUZZ_MODE=fallback): the stable-Rust fallback, the property test
+# props::fuzz_fallback_mutated_study_files_never_panic of tests/props.rs, which feeds
+# mutations of the same files through the same harness (fuzz/harness.rs), round after round
+# of PROPTEST_CASES inputs (default 2000) until FUZZ_SECONDS have passed.
+#
+# FUZZ_INSTALL=1 installs cargo-fuzz from crates.io first when nightly is there without it
+# (about 2 minutes). Either way the last lines say which ran, for how long, on how many
+# inputs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+FUZZ_SECONDS="${FUZZ_SECONDS:-60}"
+FUZZ_MODE="${FUZZ_MODE:-auto}"
+
+have_cargo_fuzz() {
+  cargo +nightly --version >/dev/null 2>&1 && cargo +nightly fuzz --version >/dev/null 2>&1
+}
+
+if [ "${FUZZ_INSTALL:-0}" = 1 ] && [ "$FUZZ_MODE" != fallback ] && ! have_cargo_fuzz \
+  && cargo +nightly --version >/dev/null 2>&1; then
+  cargo install --locked cargo-fuzz
+fi
+
+if [ "$FUZZ_MODE" != fallback ] && have_cargo_fuzz; then
+  corpus=fuzz/corpus/config
+  mkdir -p "$corpus"
+  for f in examples/*.toml tests/bad_configs/*.toml; do
+    cp "$f" "$corpus/seed-$(basename "$(dirname "$f")")-$(basename "$f")"
+  done
+  echo "fuzz.sh: cargo-fuzz (libFuzzer, $(cargo +nightly --version)) for ${FUZZ_SECONDS} s" >&2
+  cargo +nightly fuzz run config "$corpus" -- \
+    -max_total_time="$FUZZ_SECONDS" -dict=fuzz/config.dict \
+    -rss_limit_mb=2048 -timeout=30 -max_len=16384 -print_final_stats=1
+  echo "fuzz.sh: cargo-fuzz ran ${FUZZ_SECONDS} s without a crash; corpus: $(ls "$corpus" | wc -l) files" >&2
+else
+  if [ "$FUZZ_MODE" = fallback ]; then
+    why="FUZZ_MODE=fallback"
+  else
+    why="no nightly cargo with cargo-fuzz"
+  fi
+  echo "fuzz.sh: $why; running the stable proptest fallback for ${FUZZ_SECONDS} s" >&2
+  ROLLSTAB_FUZZ_SECONDS="$FUZZ_SECONDS" PROPTEST_CASES="${PROPTEST_CASES:-2000}" \
+    cargo test --locked -p rollcli --test tests props::fuzz_fallback_mutated_study_files_never_panic \
+    -- --exact --nocapture
+fi
