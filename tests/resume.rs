@@ -160,33 +160,50 @@ fn kill_9_at_random_moments_then_resume_gives_the_files_of_an_uninterrupted_run(
     let dir = tempfile::tempdir().expect("tmp");
     let d = dir.path();
     slow_study(d);
-    ok(&rollcli(
-        d,
-        &["sweep", "study.toml", "--quiet", "-o", "clean"],
-    ));
-    // Kill at pseudo-random moments (a fixed LCG, so failures reproduce), then resume.
+    // How long one uninterrupted (resumable) run takes on this machine.
+    let started = Instant::now();
+    ok(&spawn_sweep(d, "clean")
+        .wait_with_output()
+        .expect("clean run"));
+    let full = started.elapsed();
+    // Kill at pseudo-random moments within a run (a fixed LCG, so failures reproduce),
+    // resume, and kill again, until five kills have landed in the middle of the work.
     let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
-    let mut kills = 0;
-    for _ in 0..6 {
+    let (mut kills, mut cycles) = (0, 0);
+    while kills < 5 && cycles < 40 {
+        cycles += 1;
         seed = seed
             .wrapping_mul(6_364_136_223_846_793_005)
             .wrapping_add(1_442_695_040_888_963_407);
-        let wait = Duration::from_millis(100 + (seed >> 33) % 400);
+        let wait = full.mul_f64(0.1 + 0.5 * ((seed >> 11) as f64 / (1u64 << 53) as f64));
         let mut child = spawn_sweep(d, "killed");
         std::thread::sleep(wait);
-        if child.try_wait().expect("status").is_none() {
+        let running = child.try_wait().expect("status").is_none();
+        if running {
             child.kill().expect("kill -9");
             kills += 1;
         }
         let _ = child.wait();
-        assert!(
-            !d.join("killed/summary.csv").exists() || d.join("killed/run.json").exists(),
-            "a killed sweep left a final file"
-        );
+        if !running {
+            // It finished first (the work left was shorter than the wait): check it, and
+            // start the chain of kills over.
+            same_files(&d.join("clean"), &d.join("killed"));
+            std::fs::remove_dir_all(d.join("killed")).expect("start over");
+            continue;
+        }
+        // A final file appears only complete (it may, if the kill came while the
+        // finished tables were being moved into place and before run.json).
+        for f in ["summary.csv", "samples.csv"] {
+            if let Ok(bytes) = std::fs::read(d.join("killed").join(f)) {
+                let clean = std::fs::read(d.join("clean").join(f)).expect("clean");
+                assert!(bytes == clean, "{f} is incomplete");
+            }
+        }
     }
-    assert!(kills >= 3, "only {kills} kills landed while the sweep ran");
-    let o = spawn_sweep(d, "killed").wait_with_output().expect("resume");
-    ok(&o);
+    assert!(kills >= 5, "only {kills} kills landed in {cycles} runs");
+    if !d.join("killed/run.json").exists() {
+        ok(&spawn_sweep(d, "killed").wait_with_output().expect("resume"));
+    }
     same_files(&d.join("clean"), &d.join("killed"));
     assert!(
         !d.join("killed/.partial").exists(),
@@ -199,8 +216,13 @@ fn sigint_stops_within_a_second_keeps_the_checkpoint_and_exits_130() {
     let dir = tempfile::tempdir().expect("tmp");
     let d = dir.path();
     slow_study(d);
+    let started = Instant::now();
+    ok(&spawn_sweep(d, "first")
+        .wait_with_output()
+        .expect("a whole run"));
+    let full = started.elapsed();
     let child = spawn_sweep(d, "out");
-    std::thread::sleep(Duration::from_millis(500));
+    std::thread::sleep(full.mul_f64(0.4));
     let sent = Instant::now();
     let kill = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
@@ -315,4 +337,41 @@ fn a_full_or_read_only_disk_is_a_clear_runtime_error_and_leaves_no_final_file() 
             );
         }
     }
+}
+
+#[test]
+fn a_sweep_killed_while_moving_its_finished_tables_into_place_resumes_to_the_same_files() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    write_config(d, SMALL);
+    ok(&rollcli(
+        d,
+        &["sweep", "study.toml", "--quiet", "-o", "done"],
+    ));
+    // The state such a kill leaves: every cell checkpointed, the tables already moved to
+    // their final names, no MCAP and no run.json yet.
+    let run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("done/run.json")).expect("run.json"))
+            .expect("json");
+    let killed = d.join("killed");
+    std::fs::create_dir_all(killed.join(".partial")).expect("dirs");
+    let len = |f: &str| {
+        std::fs::metadata(d.join("done").join(f))
+            .expect("file")
+            .len()
+    };
+    let state = serde_json::json!({
+        "config_hash": run["config_hash"], "shard": [0, 1], "samples": true,
+        "next_cell": run["cells"], "summary_bytes": len("summary.csv"), "samples_bytes": len("samples.csv"),
+    });
+    std::fs::write(killed.join(".partial/state.json"), state.to_string()).expect("state");
+    for f in ["summary.csv", "samples.csv"] {
+        std::fs::copy(d.join("done").join(f), killed.join(f)).expect("copy");
+    }
+    ok(&rollcli(
+        d,
+        &["sweep", "study.toml", "--quiet", "-o", "killed", "--resume"],
+    ));
+    same_files(&d.join("done"), &killed);
+    assert!(killed.join("run.json").exists() && !killed.join(".partial").exists());
 }

@@ -205,6 +205,16 @@ pub fn sweep(a: SweepArgs) -> Result<(), Failure> {
     // A second handler cannot be installed (e.g. in tests); the sweep then simply runs.
     let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
 
+    // Killed while the finished tables were being moved to their final names: move them
+    // back and finish again (they are complete, so the final files were too).
+    if state.next_cell >= cells.end {
+        for (name, wanted) in [("summary.csv", true), ("samples.csv", want_samples)] {
+            let (part, done) = (partial.join(name), out.join(name));
+            if wanted && !part.exists() && done.exists() {
+                rename(&done, &part)?;
+            }
+        }
+    }
     let mut summary = Table::open(
         partial.join("summary.csv"),
         state.summary_bytes,
