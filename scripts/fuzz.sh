@@ -11,7 +11,7 @@
 # mutations of the same files through the same harness (fuzz/harness.rs), round after round
 # of PROPTEST_CASES inputs (default 2000) until FUZZ_SECONDS have passed.
 #
-# FUZZ_INSTALL=1 installs cargo-fuzz from crates.io first when nightly is there without it
+# FUZZ_INSTALL=1 installs cargo-fuzz (cargo install) first when nightly is there without it
 # (about 2 minutes). Either way the last lines say which ran, for how long, on how many
 # inputs.
 set -euo pipefail
