@@ -155,17 +155,19 @@ fn spawn_sweep(d: &Path, out: &str) -> std::process::Child {
         .expect("rollcli starts")
 }
 
+/// Runs the slow study uninterrupted into `out`; returns how long it took on this machine.
+fn whole_run(d: &Path, out: &str) -> Duration {
+    let started = Instant::now();
+    ok(&spawn_sweep(d, out).wait_with_output().expect("a whole run"));
+    started.elapsed()
+}
+
 #[test]
 fn kill_9_at_random_moments_then_resume_gives_the_files_of_an_uninterrupted_run() {
     let dir = tempfile::tempdir().expect("tmp");
     let d = dir.path();
     slow_study(d);
-    // How long one uninterrupted (resumable) run takes on this machine.
-    let started = Instant::now();
-    ok(&spawn_sweep(d, "clean")
-        .wait_with_output()
-        .expect("clean run"));
-    let full = started.elapsed();
+    let full = whole_run(d, "clean");
     // Kill at pseudo-random moments within a run (a fixed LCG, so failures reproduce),
     // resume, and kill again, until five kills have landed in the middle of the work.
     let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
@@ -216,11 +218,7 @@ fn sigint_stops_within_a_second_keeps_the_checkpoint_and_exits_130() {
     let dir = tempfile::tempdir().expect("tmp");
     let d = dir.path();
     slow_study(d);
-    let started = Instant::now();
-    ok(&spawn_sweep(d, "first")
-        .wait_with_output()
-        .expect("a whole run"));
-    let full = started.elapsed();
+    let full = whole_run(d, "first");
     let child = spawn_sweep(d, "out");
     std::thread::sleep(full.mul_f64(0.4));
     let sent = Instant::now();
