@@ -1,7 +1,8 @@
 //! `rollcli`: Monte Carlo robustness studies of an unbalanced-mass roll stabilizer.
 //!
 //! Exit codes: 0 success, 1 runtime failure (I/O, disk full), 2 bad input (usage or
-//! study file; nothing is written), 130 interrupted (nothing is written).
+//! study file; nothing is written), 130 interrupted (no final file; the checkpoint is kept
+//! for `--resume`).
 
 mod checkpoint;
 mod config;
