@@ -76,6 +76,11 @@ pub trait Lane:
     /// Lane-wise `if m { self } else { other }`.
     fn select(self, m: Self::Mask, other: Self) -> Self;
 
+    /// Lane-wise table lookup: lane i reads row `self[i]` of `rows` (`self` holds whole
+    /// numbers; a row index beyond the table reads its last row, a negative or NaN one
+    /// its first). An exact copy, so every instruction set gives the same bits.
+    fn gather<const K: usize>(self, rows: &[[f64; K]]) -> [Self; K];
+
     /// Builds a lane from per-lane values; `f(i)` gives lane `i`.
     #[inline]
     fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
@@ -157,6 +162,17 @@ impl Lane for f64 {
     fn select(self, m: bool, other: Self) -> Self {
         if m { self } else { other }
     }
+    #[inline(always)]
+    fn gather<const K: usize>(self, rows: &[[f64; K]]) -> [Self; K] {
+        rows[row_index(self, rows.len())]
+    }
+}
+
+/// The row `x` (a whole number) of a table of `len` rows, clamped into it: `as usize`
+/// saturates, so a negative or NaN `x` reads row 0.
+#[inline(always)]
+fn row_index(x: f64, len: usize) -> usize {
+    (x as usize).min(len - 1)
 }
 
 /// N samples side by side; LLVM vectorizes its lane loops for the target at hand.
@@ -336,6 +352,17 @@ impl<const N: usize> Lane for F64s<N> {
             r[i] = if m.0[i] { self.0[i] } else { other.0[i] };
         }
         F64s(r)
+    }
+    #[inline(always)]
+    fn gather<const K: usize>(self, rows: &[[f64; K]]) -> [Self; K] {
+        let mut out = [F64s([0.0; N]); K];
+        for i in 0..N {
+            let row = &rows[row_index(self.0[i], rows.len())];
+            for k in 0..K {
+                out[k].0[i] = row[k];
+            }
+        }
+        out
     }
 }
 

@@ -87,6 +87,7 @@ pub use model::actuator::{ActuatorResponse, MAX_TORQUE, UnbalancedMassActuator, 
 pub use model::actuator_dynamics::{ActuatorLimits, ActuatorModel};
 pub use model::controller::{ControlMode, Gains, Law, Measurement, paper_law};
 pub use model::plant::{EscapePlant, INITIAL_LIMIT, InitialState};
+pub use model::restoring::{GM_TOLERANCE, GzCurve, MAX_POLYNOMIAL_TERMS, MAX_TABLE_NODES, RestoringCurve, gz_curve};
 pub use model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaState, Spectrum};
 pub use model::wave::{RegularWave, WaveKind};
 pub use results::CellResult;

@@ -6,5 +6,6 @@ pub(crate) mod actuator;
 pub(crate) mod actuator_dynamics;
 pub(crate) mod controller;
 pub(crate) mod plant;
+pub(crate) mod restoring;
 pub(crate) mod sea;
 pub(crate) mod wave;
