@@ -88,6 +88,7 @@ pub use model::actuator_dynamics::{ActuatorLimits, ActuatorModel};
 pub use model::controller::{ControlMode, Gains, Law, Measurement, paper_law};
 pub use model::plant::{EscapePlant, INITIAL_LIMIT, InitialState};
 pub use model::restoring::{GM_TOLERANCE, GzCurve, MAX_POLYNOMIAL_TERMS, MAX_TABLE_NODES, RestoringCurve, gz_curve};
+pub use model::ship::{GRAVITY, PERIOD_TOLERANCE, ShipCurve, ShipData, ShipPlant, ShipScales, lever_of};
 pub use model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaState, Spectrum};
 pub use model::wave::{RegularWave, WaveKind};
 pub use results::CellResult;

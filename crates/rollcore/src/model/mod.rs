@@ -8,4 +8,5 @@ pub(crate) mod controller;
 pub(crate) mod plant;
 pub(crate) mod restoring;
 pub(crate) mod sea;
+pub(crate) mod ship;
 pub(crate) mod wave;

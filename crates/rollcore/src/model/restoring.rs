@@ -949,21 +949,27 @@ pub(crate) fn gm_correction(phi_v: f64) -> HermiteTable {
     HermiteTable::new(x, y, slope, Some((1f64.to_radians(), phi_v)))
 }
 
+/// The containership-like GZ table of the examples, shared by the unit tests.
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    const U: f64 = f64::EPSILON;
-
-    /// The containership-like table of the examples (degrees, metres).
+pub(crate) mod tests_data {
+    /// Heel (degrees).
     pub(crate) const DEG: [f64; 16] = [
         0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0, 55.0, 60.0, 65.0, 70.0,
         75.0,
     ];
+    /// GZ (m).
     pub(crate) const GZ: [f64; 16] = [
         0.000, 0.175, 0.372, 0.616, 0.935, 1.364, 1.909, 2.423, 2.555, 2.387, 2.026, 1.534, 0.952,
         0.308, -0.377, -1.086,
     ];
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tests_data::{DEG, GZ};
+    use super::*;
+
+    const U: f64 = f64::EPSILON;
 
     fn ship() -> GzCurve {
         gz_curve(&DEG, &GZ, 1.96, None, "ship.gz", "ship.gm").unwrap()
