@@ -73,7 +73,7 @@ pub fn check_config(data: &[u8]) -> Outcome {
     if sample_steps > RUN_LIMIT {
         return Outcome::Valid;
     }
-    let sim = *study.sim();
+    let sim = study.sim().clone();
     let duration = steps as f64 * sim.dt;
     let mut delivered = 0u64;
     let run = rollcore::run_cells(

@@ -413,7 +413,7 @@ fn extreme_waves_and_negative_damping_give_finite_outputs() {
             // Controlled (the law's feed-forward is of the same size) and uncontrolled.
             cases.push((
                 "huge F",
-                sim,
+                sim.clone(),
                 sample(
                     0.5,
                     (2.0, 3.0),
@@ -424,7 +424,7 @@ fn extreme_waves_and_negative_damping_give_finite_outputs() {
             ));
             cases.push((
                 "huge F, no torque",
-                sim,
+                sim.clone(),
                 sample(
                     0.5,
                     (2.0, 3.0),
@@ -441,7 +441,7 @@ fn extreme_waves_and_negative_damping_give_finite_outputs() {
                 (0.3, 0.0),
             );
             blind.estimate.amplitude = 0.0;
-            cases.push(("huge F, unknown to the law", sim, blind));
+            cases.push(("huge F, unknown to the law", sim.clone(), blind));
         }
     }
     // Negative damping β = −0.5: compensated by k1 = 2 (β + k1 = 1.5 > 0); uncontrolled;
@@ -453,7 +453,7 @@ fn extreme_waves_and_negative_damping_give_finite_outputs() {
         ideal(),
         (0.3, 0.0),
     );
-    cases.push(("β < 0, compensated", sim, neg));
+    cases.push(("β < 0, compensated", sim.clone(), neg));
     let free = sample(
         -0.5,
         (0.0, 0.0),
@@ -461,7 +461,7 @@ fn extreme_waves_and_negative_damping_give_finite_outputs() {
         no_torque(),
         (0.3, 0.0),
     );
-    cases.push(("β < 0, no torque", sim, free));
+    cases.push(("β < 0, no torque", sim.clone(), free));
     let mut far = settings(1e-2, 200.0);
     far.capsize_threshold = 1e6;
     let unstable = sample(

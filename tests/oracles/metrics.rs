@@ -396,7 +396,7 @@ fn actuator_reproduces_the_command_below_saturation_and_clamps_above() {
 fn paper_cases_settle_at_the_closed_form_settling_time() {
     let (dt, duration) = (1e-3, 20.0);
     let sim = settings(dt, duration);
-    let mut sampled = sim;
+    let mut sampled = sim.clone();
     sampled.control = ControlMode::Sampled { period: 0.01 };
     sampled.validate().unwrap();
     for &(beta, omega) in &[(0.5, 20.0), (1.0, 15.0), (1.5, 10.0)] {

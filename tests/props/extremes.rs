@@ -174,7 +174,7 @@ fn extreme_smallest_steps() {
         let mut p = paper(0.5, 50.0, 1.0);
         p.wave.ramp_time = 1e-300;
         p.estimate = p.wave;
-        let mut sampled = sim;
+        let mut sampled = sim.clone();
         sampled.control = ControlMode::Sampled { period: 10.0 * dt };
         sampled.settling = SettlingBand::Relative(0.5);
         sampled.settling_dwell = 500.0 * dt;

@@ -84,8 +84,10 @@ fn sim_strategy() -> impl Strategy<Value = SimSettings> {
                     settling,
                     settling_dwell,
                     capsize_threshold,
+                    capsize_threshold_negative: None,
                     control,
                     model: Default::default(),
+                    hull: Default::default(),
                 },
             )
         })
@@ -164,7 +166,7 @@ fn sample_strategy(dt: f64) -> impl Strategy<Value = SampleParams> {
 fn batch_strategy() -> impl Strategy<Value = (SimSettings, Vec<SampleParams>)> {
     sim_strategy().prop_flat_map(|sim| {
         (
-            Just(sim),
+            Just(sim.clone()),
             proptest::collection::vec(sample_strategy(sim.dt), 1..40),
         )
     })
@@ -220,7 +222,7 @@ proptest! {
     #[test]
     fn a_recorded_sample_has_the_batch_metrics(
         (sim, p, every) in sim_strategy()
-            .prop_flat_map(|sim| (Just(sim), sample_strategy(sim.dt), 1u64..=50))
+            .prop_flat_map(|sim| (Just(sim.clone()), sample_strategy(sim.dt), 1u64..=50))
     ) {
         let batch = support::simulate_on(Isa::Scalar, &sim, &[p])[0];
         let (m, traj) = support::record(&sim, &p, every);

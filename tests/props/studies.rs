@@ -193,7 +193,7 @@ proptest! {
         let study = Study::new(spec).map_err(|e| TestCaseError::fail(format!("{e}\n{text}")))?;
         // Keep the case small: the text can put up to 10 keys on grids.
         prop_assume!(study.n_cells() * study.samples_per_cell() <= 4096);
-        let sim = *study.sim();
+        let sim = study.sim().clone();
         let duration = study.run_steps() as f64 * sim.dt;
         let default = run_all(&study, SweepOptions::default());
         prop_assert_eq!(default.len() as u64, study.n_cells());

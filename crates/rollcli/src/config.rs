@@ -55,7 +55,22 @@ pub fn load(path: &Path, overrides: &[String]) -> Result<Study, ConfigError> {
         path: path.into(),
         cause,
     })?;
-    let spec = parse(&text, path, overrides)?;
+    let mut spec = parse(&text, path, overrides)?;
+    // A GZ table in a CSV file is read relative to the study file and put inline.
+    if let Some(csv) = studyfile::gz_csv(&spec).map(str::to_owned) {
+        let file = path.parent().unwrap_or(Path::new("")).join(&csv);
+        let parse_err = |message: String| ConfigError::Parse {
+            path: path.into(),
+            message,
+        };
+        let table = std::fs::read_to_string(&file).map_err(|e| {
+            parse_err(format!(
+                "ship.gz.csv = \"{csv}\": cannot read {}: {e}",
+                file.display()
+            ))
+        })?;
+        studyfile::inline_gz_csv(&mut spec, &table, &csv).map_err(parse_err)?;
+    }
     let with = if overrides.is_empty() {
         String::new()
     } else {

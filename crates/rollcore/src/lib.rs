@@ -86,11 +86,21 @@ pub use lane::{Bools, F64s, F64x4, F64x8, Lane, Mask};
 pub use model::actuator::{ActuatorResponse, MAX_TORQUE, UnbalancedMassActuator, saturate};
 pub use model::actuator_dynamics::{ActuatorLimits, ActuatorModel};
 pub use model::controller::{ControlMode, Gains, Law, Measurement, paper_law};
+pub use model::hull::{
+    DAVENPORT_KAPPA, Envelope, GUST_BAND_HI_HZ, GUST_BAND_LO_HZ, Gust, HullModel, HullParams,
+    Modulation,
+};
+pub use model::parametric::envelope_of;
 pub use model::plant::{EscapePlant, INITIAL_LIMIT, InitialState};
-pub use model::restoring::{GM_TOLERANCE, GzCurve, MAX_POLYNOMIAL_TERMS, MAX_TABLE_NODES, RestoringCurve, gz_curve};
-pub use model::ship::{GRAVITY, PERIOD_TOLERANCE, ShipCurve, ShipData, ShipPlant, ShipScales, lever_of};
+pub use model::restoring::{
+    GM_TOLERANCE, GzCurve, MAX_POLYNOMIAL_TERMS, MAX_TABLE_NODES, RestoringCurve, gz_curve,
+};
 pub use model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaState, Spectrum};
+pub use model::ship::{
+    GRAVITY, PERIOD_TOLERANCE, ShipCurve, ShipData, ShipPlant, ShipScales, lever_of,
+};
 pub use model::wave::{RegularWave, WaveKind};
+pub use model::wind::{davenport_density, gust_record};
 pub use results::CellResult;
 pub use results::run_info::{RunInfo, ShardInfo};
 pub use results::stats::{CellSummary, OffSummary};
@@ -101,9 +111,10 @@ pub use sample::{
     SettlingBand, SimSettings,
 };
 pub use study::{
-    ActuatorSpec, Axis, BasinSpec, Cell, CellSamples, ControllerSpec, Design, EstimateSpec,
-    GainSet, IndexError, InitialSpec, MAX_AXIS_VALUES, MAX_TOTAL_SAMPLES, OutputSpec, Param,
-    PlantSpec, SimSpec, Study, StudySpec, WaveSpec,
+    ActuatorSpec, Axis, BasinSpec, Cell, CellSamples, ControllerSpec, CurvePreset, CurveTable,
+    Design, EnvelopeName, EnvelopeSea, EnvelopeSpec, EstimateSpec, GainSet, GustKind, GzSpec,
+    IndexError, InitialSpec, MAX_AXIS_VALUES, MAX_TOTAL_SAMPLES, OutputSpec, Param, ParametricSpec,
+    PlantSpec, RestoringSpec, ShipPreset, ShipSpec, SimSpec, Study, StudySpec, WaveSpec, WindSpec,
 };
 pub use sweep::{
     DEFAULT_SAMPLES_IN_FLIGHT, MemoryEstimate, SweepOptions, SweepStop, available_memory,

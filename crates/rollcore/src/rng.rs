@@ -41,6 +41,11 @@ pub enum Purpose {
     SeaPhases = 3,
     /// Measurement or process noise (keyed by cell and sample).
     Noise = 4,
+    /// Bin jitters and phases of a Davenport gust record (keyed by cell and sample).
+    Gust = 5,
+    /// Bin jitters and phases of the sea whose envelope a parametric modulation follows
+    /// (keyed by cell and sample).
+    ParametricSea = 6,
 }
 
 /// A keyed counter stream: the `i`-th value of (seed, cell, index, purpose).

@@ -8,6 +8,7 @@ use crate::error::{ParamError, check_above, check_within};
 use crate::model::actuator::UnbalancedMassActuator;
 use crate::model::actuator_dynamics::{ActuatorLimits, ActuatorModel};
 use crate::model::controller::{ControlMode, Gains, Law, Measurement};
+use crate::model::hull::{HullModel, HullParams};
 use crate::model::plant::{EscapePlant, InitialState};
 use crate::model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaState, Spectrum};
 use crate::model::wave::{RegularWave, WaveKind};
@@ -69,29 +70,30 @@ impl SettlingBand {
 }
 
 /// Settings shared by every sample of a study.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SimSettings {
     /// RK4 step.
     pub dt: f64,
     /// Simulated time per sample, a whole multiple of dt.
     pub duration: f64,
     /// Band that counts as settled.
-    #[serde(default)]
     pub settling: SettlingBand,
     /// Time a run must have stayed in the band at its end to count as settled (0: any
     /// run inside the band at the end is settled).
-    #[serde(default)]
     pub settling_dwell: f64,
-    /// α beyond which the ship capsizes (≥ 1, the angle of vanishing stability).
-    #[serde(default = "default_threshold")]
+    /// α beyond which the ship capsizes (≥ the positive angle of vanishing stability,
+    /// 1 for the paper's curve).
     pub capsize_threshold: f64,
+    /// α below which the ship capsizes to the other side (≤ the negative angle of
+    /// vanishing stability); None: it capsizes to the positive side only, as the
+    /// paper's ship (whose restoring moment only grows for α < 0).
+    pub capsize_threshold_negative: Option<f64>,
     /// Continuous or sampled (zero-order hold) control.
-    #[serde(default)]
     pub control: ControlMode,
     /// Model options beyond the paper (the default is the paper's model).
-    #[serde(default)]
     pub model: ModelOptions,
+    /// The hull's dynamics beyond the paper's plant (the default is the paper's).
+    pub hull: HullModel,
 }
 
 /// Components of an irregular sea when a study does not say.
@@ -138,10 +140,6 @@ impl ModelOptions {
     }
 }
 
-fn default_threshold() -> f64 {
-    1.0
-}
-
 impl SimSettings {
     /// Settings with the given step and duration and every default.
     pub fn new(dt: f64, duration: f64) -> Self {
@@ -151,9 +149,17 @@ impl SimSettings {
             settling: SettlingBand::default(),
             settling_dwell: 0.0,
             capsize_threshold: 1.0,
+            capsize_threshold_negative: None,
             control: ControlMode::Continuous,
             model: ModelOptions::default(),
+            hull: HullModel::default(),
         }
+    }
+
+    /// Whether the settings use an option beyond the paper's model (the model options or
+    /// the hull's): only the detailed kernel computes them.
+    pub fn beyond_paper(&self) -> bool {
+        self.model.beyond_paper() || !self.hull.is_paper()
     }
 
     /// Checks the settings and returns the number of RK4 steps of a run.
@@ -180,7 +186,23 @@ impl SimSettings {
         }
         self.settling.validate()?;
         check_within("settling_dwell", self.settling_dwell, 0.0, self.duration)?;
-        check_within("capsize_threshold", self.capsize_threshold, 1.0, 1.0e6)?;
+        // At or beyond the angles of vanishing stability (where the ship capsizes
+        // statically); a curve without one takes any positive threshold.
+        let curve = &self.hull.curve;
+        check_within(
+            "capsize_threshold",
+            self.capsize_threshold,
+            curve.positive_vanishing().unwrap_or(f64::MIN_POSITIVE),
+            1.0e6,
+        )?;
+        if let Some(neg) = self.capsize_threshold_negative {
+            check_within(
+                "capsize_threshold_negative",
+                neg,
+                -1.0e6,
+                curve.negative_vanishing().unwrap_or(-f64::MIN_POSITIVE),
+            )?;
+        }
         self.control.hold_steps(self.dt)?;
         if self.model.sea.is_irregular() && !(1..=MAX_COMPONENTS).contains(&self.model.components) {
             return Err(ParamError::range(
@@ -235,6 +257,10 @@ pub struct SampleExtras {
     /// Rate limit, reversal time and phasing error of a real actuator.
     #[serde(default)]
     pub limits: ActuatorLimits,
+    /// The hull's options: nonlinear damping, parametric modulation, wind, errors of
+    /// the controller's curve.
+    #[serde(default, skip_serializing_if = "HullParams::is_paper")]
+    pub hull: HullParams,
     /// Keys of the sample's random streams (irregular-sea phases, measurement noise).
     #[serde(default)]
     pub key: SampleKey,
@@ -251,6 +277,7 @@ impl Default for SampleExtras {
             gamma: JONSWAP_GAMMA,
             measurement: Measurement::default(),
             limits: ActuatorLimits::default(),
+            hull: HullParams::default(),
             key: SampleKey::default(),
         }
     }
@@ -310,13 +337,17 @@ impl SampleParams {
         self.initial.validate()?;
         check_within("wave.gamma", self.extras.gamma, 1.0, 20.0)?;
         self.extras.measurement.validate()?;
-        self.extras.limits.validate()
+        self.extras.limits.validate()?;
+        self.extras.hull.validate()
     }
 
     /// Whether the sample uses none of the per-sample options beyond the paper.
     pub(crate) fn has_paper_options(&self) -> bool {
         let e = &self.extras;
-        e.law == Law::Paper && e.measurement.is_perfect() && e.limits.is_ideal()
+        e.law == Law::Paper
+            && e.measurement.is_perfect()
+            && e.limits.is_ideal()
+            && e.hull.is_paper()
     }
 
     /// The sea state of an irregular sample under `sim` (None for a regular wave):

@@ -88,7 +88,7 @@ fn prefix(label: Option<&str>) -> String {
 pub fn load(py: Python<'_>, config: &Bound<'_, PyAny>, label: Option<&str>) -> PyResult<Study> {
     let pre = prefix(label);
     let parse = |message: String| config_error(py, format!("{pre}{message}"), None, None, None);
-    let spec: StudySpec = if let Ok(text) = config.cast::<PyString>() {
+    let mut spec: StudySpec = if let Ok(text) = config.cast::<PyString>() {
         let text = text.to_cow()?;
         let what = if label.is_some() { "file" } else { "study" };
         studyfile::spec_from_text(&text, what).map_err(parse)?
@@ -101,6 +101,23 @@ pub fn load(py: Python<'_>, config: &Bound<'_, PyAny>, label: Option<&str>) -> P
             config.get_type().name()?
         )));
     };
+    // A GZ table in a CSV file: relative to the study file (its label), else to the
+    // working directory.
+    if let Some(csv) = studyfile::gz_csv(&spec).map(str::to_owned) {
+        let base = label
+            .map(std::path::Path::new)
+            .filter(|p| p.is_file())
+            .and_then(std::path::Path::parent)
+            .unwrap_or(std::path::Path::new(""));
+        let file = base.join(&csv);
+        let table = std::fs::read_to_string(&file).map_err(|e| {
+            parse(format!(
+                "ship.gz.csv = \"{csv}\": cannot read {}: {e}",
+                file.display()
+            ))
+        })?;
+        studyfile::inline_gz_csv(&mut spec, &table, &csv).map_err(parse)?;
+    }
     Study::new(spec).map_err(|e| param_error(py, &pre, &e))
 }
 

@@ -391,11 +391,13 @@ fn run_batch<'py>(
         settling,
         settling_dwell,
         capsize_threshold,
+        capsize_threshold_negative: None,
         control: match control_period {
             Some(period) => ControlMode::Sampled { period },
             None => ControlMode::Continuous,
         },
         model: Default::default(),
+        hull: Default::default(),
     };
     sim.validate().map_err(|e| param_error(py, "", &e))?;
     let at = |k: usize, i: usize| {

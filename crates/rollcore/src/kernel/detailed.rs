@@ -8,9 +8,12 @@
 //! is bit for bit that of the paper's kernel in [`super::paper`] (tested), so a study may
 //! mix both.
 
+use crate::kernel::hull::{HullLanes, PaperHull, RollModel};
 use crate::kernel::integrate::rk4_step;
 use crate::kernel::metrics::OffMetrics;
-use crate::kernel::step::{Batch, ClosedLoop, MixedActuators, StepOut, drive, finish, pack};
+use crate::kernel::step::{
+    Batch, ClosedLoop, Command, MixedActuators, StepOut, drive, finish, pack,
+};
 use crate::kernel::{NoObserver, Observer, SampleMetrics};
 use crate::lane::{Lane, Mask};
 use crate::model::actuator::saturate;
@@ -29,9 +32,29 @@ pub(crate) fn run_lanes<L: Lane, O: Observer<L>>(
     p: &[SampleParams],
     obs: &mut O,
 ) -> Vec<SampleMetrics> {
-    let mut m = run_closed_loop::<L, _>(sim, p, false, obs);
+    // The hull's plant is chosen for the study, never for a batch: a sample's bits must
+    // not depend on its batch neighbours.
+    if sim.hull.is_paper() {
+        assert!(
+            p.iter().all(|s| s.extras.hull.is_paper()),
+            "samples with hull options need SimSettings::hull beyond the paper's"
+        );
+        run_both::<L, O, PaperHull<L>>(sim, p, obs)
+    } else {
+        run_both::<L, O, HullLanes<'_, L>>(sim, p, obs)
+    }
+}
+
+/// The controlled run, and with `sim.model.compare_off` the run with the stabilizer off.
+#[inline(always)]
+fn run_both<'a, L: Lane, O: Observer<L>, M: RollModel<'a, L>>(
+    sim: &'a SimSettings,
+    p: &[SampleParams],
+    obs: &mut O,
+) -> Vec<SampleMetrics> {
+    let mut m = run_closed_loop::<L, _, M>(sim, p, false, obs);
     if sim.model.compare_off {
-        let off = run_closed_loop::<L, _>(sim, p, true, &mut NoObserver);
+        let off = run_closed_loop::<L, _, M>(sim, p, true, &mut NoObserver);
         for (a, b) in m.iter_mut().zip(&off) {
             a.off = Some(OffMetrics::from(b));
         }
@@ -83,13 +106,14 @@ impl<L: Lane> Excitation<L> {
 /// Advances up to `L::LANES` samples (with the stabilizer off in every lane if
 /// `force_off`) from t = 0 to the end or their stop.
 #[inline(always)]
-fn run_closed_loop<L: Lane, O: Observer<L>>(
-    sim: &SimSettings,
+fn run_closed_loop<'a, L: Lane, O: Observer<L>, M: RollModel<'a, L>>(
+    sim: &'a SimSettings,
     p: &[SampleParams],
     force_off: bool,
     obs: &mut O,
 ) -> Vec<SampleMetrics> {
     let batch = Batch::<L>::new(sim, p);
+    let mut model = M::new(sim, &batch);
     let padded = &batch.padded;
     let dt = sim.dt;
     let sampled = !matches!(sim.control, ControlMode::Continuous);
@@ -146,7 +170,7 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
     );
 
     let law = LawLanes::new(&laws, pack(p, |s| s.gains.k1), pack(p, |s| s.gains.k2));
-    let (beta, u_max) = (batch.beta, batch.u_max);
+    let u_max = batch.u_max;
     let h = L::splat(dt);
     let hold = sim.control.hold_steps(dt).unwrap_or(1);
     let mut wave = Excitation::new(sim, padded, dt);
@@ -166,6 +190,10 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
         } else {
             [w0, w1, w2]
         };
+        // The hull's plant and law of this step, and its moments (wind).
+        let (mut ws, mut es) = ([w0, w1, w2], [e0, e1, e2]);
+        let (plant, step_law) = model.step(n, t, &law, &mut ws, &mut es);
+        let ([w0, w1, w2], [e0, e1, e2]) = (ws, es);
 
         if sampled && n.is_multiple_of(hold) {
             let (ya, yr) = match &noise {
@@ -173,7 +201,7 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
                 Some(noise) => noise.measure((n / hold) as u32, x[0], x[1]),
                 None => (x[0], x[1]),
             };
-            let c = law.command(ya, yr, e0);
+            let c = step_law.command(0, ya, yr, e0);
             match &mut delay {
                 Some(line) => line.send(n, c, &mut held_cmd),
                 None => held_cmd = c,
@@ -194,7 +222,7 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
             let cmd = if sampled {
                 held_cmd
             } else {
-                law.command(x[0], x[1], e0)
+                step_law.command(0, x[0], x[1], e0)
             };
             let r = rotors.rates(cmd, h);
             let half = rotors.torque(&r, 0.5 * dt);
@@ -202,13 +230,13 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
             rates = Some(r);
         }
         let mut rhs = ClosedLoop {
-            law,
+            law: step_law,
             actuator: MixedActuators {
                 u_max,
                 ideal,
                 states: u_states,
             },
-            beta,
+            plant,
             w: [w0, w1, w1, w2],
             e: [e0, e1, e1, e2],
             continuous: !sampled && !all_off,

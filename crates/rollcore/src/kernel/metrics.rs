@@ -9,7 +9,7 @@ use crate::sample::SimSettings;
 /// Everything measured on one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SampleMetrics {
-    /// α passed the capsize threshold.
+    /// α passed a capsize threshold (either side).
     pub capsized: bool,
     /// When α crossed the threshold (linear interpolation within the step).
     pub capsize_time: Option<f64>,
@@ -188,8 +188,14 @@ impl<L: Lane> MetricsLanes<L> {
         let steps_run = if stopped { stop_n + 1.0 } else { steps as f64 };
         let capsize_time = capsized.then(|| {
             let (prev, now) = (self.stop_prev.extract(i), self.stop_now.extract(i));
-            let frac = if now.is_finite() && now > prev {
-                ((threshold - prev) / (now - prev)).clamp(0.0, 1.0)
+            // The crossing of the threshold on the side it capsized to.
+            let level = if now < prev {
+                sim.capsize_threshold_negative.unwrap_or(threshold)
+            } else {
+                threshold
+            };
+            let frac = if now.is_finite() && now != prev {
+                ((level - prev) / (now - prev)).clamp(0.0, 1.0)
             } else {
                 1.0
             };

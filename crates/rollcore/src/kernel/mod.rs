@@ -12,6 +12,7 @@
 
 pub(crate) mod detailed;
 pub(crate) mod dispatch;
+pub(crate) mod hull;
 pub(crate) mod integrate;
 pub(crate) mod metrics;
 pub(crate) mod paper;
@@ -43,7 +44,7 @@ impl Kernel {
     /// The fastest kernel that computes `params` under `sim`: the paper's when neither the
     /// settings nor any sample use an option beyond the paper.
     pub fn for_samples(sim: &SimSettings, params: &[SampleParams]) -> Kernel {
-        if !sim.model.beyond_paper() && params.iter().all(SampleParams::has_paper_options) {
+        if !sim.beyond_paper() && params.iter().all(SampleParams::has_paper_options) {
             Kernel::Paper
         } else {
             Kernel::Detailed
@@ -163,7 +164,7 @@ mod tests {
         let sim = SimSettings::new(1e-3, 5.0);
         let mut p = SampleParams::paper_case(0.5, 10.0, 1.0);
         assert_eq!(Kernel::for_samples(&sim, &[p]), Kernel::Paper);
-        let mut off = sim;
+        let mut off = sim.clone();
         off.model.compare_off = true;
         assert_eq!(Kernel::for_samples(&off, &[p]), Kernel::Detailed);
         p.extras.limits.reversal_time = 0.5;

@@ -3,7 +3,9 @@
 //! every sample that uses none of the options beyond the paper.
 
 use crate::kernel::integrate::rk4_step;
-use crate::kernel::step::{Batch, ClosedLoop, PaperLaw, Saturated, StepOut, drive, finish, pack};
+use crate::kernel::step::{
+    Batch, ClosedLoop, Escape, PaperLaw, Saturated, StepOut, drive, finish, pack,
+};
 use crate::kernel::{Observer, SampleMetrics};
 use crate::lane::Lane;
 use crate::model::actuator::saturate;
@@ -44,7 +46,7 @@ pub(crate) fn run_lanes<L: Lane, O: Observer<L>>(
         let mut rhs = ClosedLoop {
             law: PaperLaw { k1, k2 },
             actuator: Saturated { u_max },
-            beta,
+            plant: Escape { beta },
             w: [w0, w1, w1, w2],
             e: [e0, e1, e1, e2],
             continuous,

@@ -61,11 +61,11 @@ impl<L: Lane> Batch<L> {
     }
 }
 
-/// A control law on lanes: the command for measured (α, α') and the estimated wave
-/// moment.
+/// A control law on lanes: the command at RK4 stage `stage` for measured (α, α') and
+/// the estimated external moment.
 pub(crate) trait Command<L: Lane> {
     /// The command u_cmd.
-    fn command(&self, alpha: L, rate: L, moment_estimate: L) -> L;
+    fn command(&self, stage: usize, alpha: L, rate: L, moment_estimate: L) -> L;
 }
 
 /// The paper's law (15) in every lane.
@@ -77,15 +77,34 @@ pub(crate) struct PaperLaw<L> {
 
 impl<L: Lane> Command<L> for PaperLaw<L> {
     #[inline(always)]
-    fn command(&self, alpha: L, rate: L, moment_estimate: L) -> L {
+    fn command(&self, _stage: usize, alpha: L, rate: L, moment_estimate: L) -> L {
         paper_law(self.k1, self.k2, alpha, rate, moment_estimate)
     }
 }
 
 impl<L: Lane> Command<L> for LawLanes<L> {
     #[inline(always)]
-    fn command(&self, alpha: L, rate: L, moment_estimate: L) -> L {
+    fn command(&self, _stage: usize, alpha: L, rate: L, moment_estimate: L) -> L {
         LawLanes::command(self, alpha, rate, moment_estimate)
+    }
+}
+
+/// The roll plant on lanes: the acceleration α'' at RK4 stage `stage`.
+pub(crate) trait Plant<L: Lane> {
+    /// α'' for state (α, α'), external moment `moment` and delivered torque `torque`.
+    fn acceleration(&self, stage: usize, alpha: L, rate: L, moment: L, torque: L) -> L;
+}
+
+/// The paper's plant (14) in every lane: damping β, r(α) = α − α².
+#[derive(Clone, Copy)]
+pub(crate) struct Escape<L> {
+    pub(crate) beta: L,
+}
+
+impl<L: Lane> Plant<L> for Escape<L> {
+    #[inline(always)]
+    fn acceleration(&self, _stage: usize, alpha: L, rate: L, moment: L, torque: L) -> L {
+        EscapePlant::acceleration(self.beta, alpha, rate, moment, torque)
     }
 }
 
@@ -124,13 +143,14 @@ impl<L: Lane> Torque<L> for MixedActuators<L> {
     }
 }
 
-/// The closed loop at one step: plant (14) driven by the wave and by the actuator's
-/// response to the controller, stage by stage. Continuous control evaluates the law at
-/// every stage; sampled control holds `cmd0` and `u`.
-pub(crate) struct ClosedLoop<L: Lane, C, T> {
+/// The closed loop at one step: the plant (14), or a hull beyond it, driven by the
+/// external moment and by the actuator's response to the controller, stage by stage.
+/// Continuous control evaluates the law at every stage; sampled control holds `cmd0`
+/// and `u`.
+pub(crate) struct ClosedLoop<L: Lane, C, T, P> {
     pub(crate) law: C,
     pub(crate) actuator: T,
-    pub(crate) beta: L,
+    pub(crate) plant: P,
     /// True wave moment at the four stages.
     pub(crate) w: [L; 4],
     /// The controller's estimate of it.
@@ -143,11 +163,13 @@ pub(crate) struct ClosedLoop<L: Lane, C, T> {
     pub(crate) u: [L; 4],
 }
 
-impl<L: Lane, C: Command<L>, T: Torque<L>> Derivative<L, 2> for ClosedLoop<L, C, T> {
+impl<L: Lane, C: Command<L>, T: Torque<L>, P: Plant<L>> Derivative<L, 2>
+    for ClosedLoop<L, C, T, P>
+{
     #[inline(always)]
     fn derivative(&mut self, stage: usize, y: &State<L>) -> State<L> {
         if self.continuous {
-            let c = self.law.command(y[0], y[1], self.e[stage]);
+            let c = self.law.command(stage, y[0], y[1], self.e[stage]);
             if stage == 0 {
                 self.cmd0 = c;
             }
@@ -155,7 +177,8 @@ impl<L: Lane, C: Command<L>, T: Torque<L>> Derivative<L, 2> for ClosedLoop<L, C,
         }
         State::new(
             y[1],
-            EscapePlant::acceleration(self.beta, y[0], y[1], self.w[stage], self.u[stage]),
+            self.plant
+                .acceleration(stage, y[0], y[1], self.w[stage], self.u[stage]),
         )
     }
 }
@@ -174,11 +197,16 @@ pub(crate) struct StepOut<L> {
     pub(crate) actuator: Option<(L, L)>,
 }
 
-/// What ends every step: the actuator's metrics, the stop of lanes that capsize or
-/// leave the finite range (they keep their last state), and the new sample point.
+/// What ends every step: the actuator's metrics, the stop of lanes that capsize (past
+/// either threshold) or leave the finite range (they keep their last state), and the new
+/// sample point.
 pub(crate) struct StepEnd<L> {
     u_max: L,
     threshold: L,
+    /// The lowest α that runs on: the negative capsize threshold, else −limit.
+    low: L,
+    /// The negative capsize threshold, else −∞ (no capsize to that side).
+    negative: L,
     limit: L,
 }
 
@@ -186,9 +214,12 @@ impl<L: Lane> StepEnd<L> {
     /// The end of the steps of `batch` under `sim`.
     #[inline(always)]
     pub(crate) fn new(sim: &SimSettings, batch: &Batch<L>) -> Self {
+        let neg = sim.capsize_threshold_negative;
         Self {
             u_max: batch.u_max,
             threshold: L::splat(sim.capsize_threshold),
+            low: L::splat(neg.unwrap_or(-DIVERGENCE_LIMIT)),
+            negative: L::splat(neg.unwrap_or(f64::NEG_INFINITY)),
             limit: L::splat(DIVERGENCE_LIMIT),
         }
     }
@@ -213,14 +244,14 @@ impl<L: Lane> StepEnd<L> {
         m.actuation(live, cmd0.simd_abs().simd_gt(self.u_max), u0_sq, effort);
 
         let ok = x_new[0].simd_le(self.threshold)
-            & x_new[0].simd_ge(-self.limit)
+            & x_new[0].simd_ge(self.low)
             & x_new[1].simd_abs().simd_le(self.limit);
         let stopping = live & !ok;
         let nf = L::splat(n as f64);
         let running = live & ok;
         let mut all_stopped = false;
         if stopping.any() {
-            let capsized = x_new[0].simd_gt(self.threshold);
+            let capsized = x_new[0].simd_gt(self.threshold) | x_new[0].simd_lt(self.negative);
             m.stop(nf, stopping, capsized, x[0], x_new[0]);
             all_stopped = !running.any();
         }

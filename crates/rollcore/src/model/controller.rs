@@ -209,6 +209,17 @@ impl<L: Lane> LawLanes<L> {
         }
     }
 
+    /// The generalised command for a curve r̂ beyond the paper's:
+    /// u = on · (−f m̂ − k1 α' + q c − k2 α), where c = r̂(α) − α (with the modulation
+    /// the controller cancels) is the restoring nonlinearity it cancels; for the
+    /// paper's curve c = −α².
+    #[inline(always)]
+    pub(crate) fn command_cancelling(&self, alpha: L, rate: L, moment_estimate: L, c: L) -> L {
+        let u = -(self.feedforward * moment_estimate) - self.k1 * rate + self.quadratic * c
+            - self.k2 * alpha;
+        u.select(self.on, L::splat(0.0))
+    }
+
     /// The command for measured (α, α') and the estimated wave moment.
     #[inline(always)]
     pub(crate) fn command(&self, alpha: L, rate: L, moment_estimate: L) -> L {

@@ -408,7 +408,10 @@ enum Lookup {
         rows: Vec<[f64; 5]>,
     },
     /// Row = the number of nodes at or below α.
-    Count { nodes: Vec<f64>, rows: Vec<[f64; 5]> },
+    Count {
+        nodes: Vec<f64>,
+        rows: Vec<[f64; 5]>,
+    },
 }
 
 impl HermiteTable {
@@ -587,7 +590,9 @@ impl HermiteTable {
             }
             Some(bisect(piece(k), self.x[k], self.x[k + 1]))
         } else {
-            let b = (1..k0).rev().find(|&b| self.y[b] < 0.0 && self.y[b - 1] >= 0.0)?;
+            let b = (1..k0)
+                .rev()
+                .find(|&b| self.y[b] < 0.0 && self.y[b - 1] >= 0.0)?;
             if self.y[b - 1] == 0.0 {
                 return Some(self.x[b - 1]);
             }
@@ -635,11 +640,7 @@ impl Nodes {
             return Err(ParamError::invalid(
                 format!("{t}.{}", k.y),
                 format!("{} values", y.len()),
-                format!(
-                    "one value per angle: {t}.{} has {} entries",
-                    k.x,
-                    x.len()
-                ),
+                format!("one value per angle: {t}.{} has {} entries", k.x, x.len()),
             ));
         }
         if x.len() < 3 {
@@ -650,7 +651,11 @@ impl Nodes {
             ));
         }
         for (i, (&a, &v)) in x.iter().zip(y).enumerate() {
-            let bound = if k.x_unit == "°" { 180.0 } else { f64::INFINITY };
+            let bound = if k.x_unit == "°" {
+                180.0
+            } else {
+                f64::INFINITY
+            };
             if !a.is_finite() || a.abs() >= bound {
                 return Err(ParamError::range(
                     format!("{t}.{}[{i}]", k.x),
@@ -778,8 +783,16 @@ impl Nodes {
             format!(
                 "a positive range of stability: the first node {} the upright must have {} (a curve that starts {} has an angle of loll)",
                 if positive { "above" } else { "below" },
-                if positive { "a righting value > 0" } else { "a righting value < 0" },
-                if positive { "at or below 0" } else { "at or above 0" },
+                if positive {
+                    "a righting value > 0"
+                } else {
+                    "a righting value < 0"
+                },
+                if positive {
+                    "at or below 0"
+                } else {
+                    "at or above 0"
+                },
             ),
         )
     }
@@ -817,7 +830,10 @@ impl Nodes {
             let last = self.y[self.y.len() - 1];
             return Err(ParamError::invalid(
                 key,
-                format!("a table ending at {} with value {last} > 0", self.given_last),
+                format!(
+                    "a table ending at {} with value {last} > 0",
+                    self.given_last
+                ),
                 "a table that extends to the angle of vanishing stability (a node at or beyond the first angle where the righting lever is 0 or negative)",
             ));
         }
@@ -876,10 +892,7 @@ pub fn gz_curve(
     if window.len() < 2 {
         return Err(ParamError::invalid(
             format!("{key}.angle_deg"),
-            format!(
-                "{} node(s) in (0, {GM_WINDOW_DEG}] degrees",
-                window.len()
-            ),
+            format!("{} node(s) in (0, {GM_WINDOW_DEG}] degrees", window.len()),
             format!(
                 "at least two nodes in (0, {GM_WINDOW_DEG}] degrees, to check the table's initial slope against {gm_key}"
             ),
@@ -924,11 +937,7 @@ pub fn gz_curve(
     };
     let phi_v_negative = table.vanishing(-1.0);
     // Plant units: α = φ / φ_v, r = GZ / (GM φ_v); cells in degrees scale by φ_v (rad).
-    let plant = table.scaled(
-        phi_v,
-        gm * phi_v,
-        width_deg.map(|w| w.to_radians()),
-    );
+    let plant = table.scaled(phi_v, gm * phi_v, width_deg.map(|w| w.to_radians()));
     Ok(GzCurve {
         curve: RestoringCurve::from_table(plant),
         phi_v,
@@ -944,7 +953,10 @@ pub fn gz_curve(
 pub(crate) fn gm_correction(phi_v: f64) -> HermiteTable {
     let deg: Vec<f64> = (-180..=180).map(f64::from).collect();
     let x: Vec<f64> = deg.iter().map(|d| d.to_radians() / phi_v).collect();
-    let y: Vec<f64> = deg.iter().map(|d| libm::sin(d.to_radians()) / phi_v).collect();
+    let y: Vec<f64> = deg
+        .iter()
+        .map(|d| libm::sin(d.to_radians()) / phi_v)
+        .collect();
     let slope: Vec<f64> = deg.iter().map(|d| libm::cos(d.to_radians())).collect();
     HermiteTable::new(x, y, slope, Some((1f64.to_radians(), phi_v)))
 }
@@ -999,7 +1011,11 @@ mod tests {
         // The Richardson estimate of GM (design A.4: 1.9633 m).
         assert!((s.gm_table - 1.9633).abs() < 5e-5, "{}", s.gm_table);
         // V(1) by the exact antiderivative (scipy PPoly.antiderivative: 0.566452616388).
-        assert!((c.potential(1.0) - 0.566452616388).abs() < 1e-11, "{}", c.potential(1.0));
+        assert!(
+            (c.potential(1.0) - 0.566452616388).abs() < 1e-11,
+            "{}",
+            c.potential(1.0)
+        );
         assert!((c.potential(-1.0) - 0.566452616388).abs() < 1e-11);
     }
 
@@ -1014,7 +1030,10 @@ mod tests {
             // The interpolant passes through every node (r_k = GZ_k / (GM φ_v)).
             let r = s.curve.value(x[i]);
             let want = gz / (1.96 * phi_v);
-            assert!((r - want).abs() <= 16.0 * U * (1.0 + want.abs()), "{deg}: {r} {want}");
+            assert!(
+                (r - want).abs() <= 16.0 * U * (1.0 + want.abs()),
+                "{deg}: {r} {want}"
+            );
             assert!((y[i] - want).abs() <= 2.0 * U * want.abs());
         }
         // Odd: the mirrored half has the negated values and identical slopes.
@@ -1106,11 +1125,20 @@ mod tests {
         let mut gz = GZ.to_vec();
         gz[0] = 0.12;
         let e = err(&DEG, &gz, 1.96);
-        assert!(e.contains("ship.gz.gz_m[0] = 0.12") && e.contains("upright"), "{e}");
+        assert!(
+            e.contains("ship.gz.gz_m[0] = 0.12") && e.contains("upright"),
+            "{e}"
+        );
         let e = err(&DEG[..13], &GZ[..13], 1.96);
-        assert!(e.contains("0.952 m at 60°") && e.contains("vanishing"), "{e}");
+        assert!(
+            e.contains("0.952 m at 60°") && e.contains("vanishing"),
+            "{e}"
+        );
         let e = err(&DEG, &GZ, 2.10);
-        assert!(e.contains("ship.gm = 2.1") && e.contains("6.5 % apart"), "{e}");
+        assert!(
+            e.contains("ship.gm = 2.1") && e.contains("6.5 % apart"),
+            "{e}"
+        );
         let e = err(&DEG, &GZ, 6.43);
         assert!(e.contains("ship.gm = 6.43"), "{e}");
         let mut gz = GZ.to_vec();
@@ -1134,13 +1162,19 @@ mod tests {
         let e = RestoringCurve::polynomial(&[-1.0], "k").unwrap();
         for a in [-0.7, 0.1, 0.5, 0.99, 1.3] {
             let exact = RestoringCurve::escape().value(a);
-            assert!((e.value(a) - exact).abs() <= 2.0 * U * (a.abs() + a * a), "{a}");
+            assert!(
+                (e.value(a) - exact).abs() <= 2.0 * U * (a.abs() + a * a),
+                "{a}"
+            );
         }
         assert_eq!(e.positive_vanishing(), Some(1.0));
         assert_eq!(e.negative_vanishing(), None);
         // Hardening α + α³ never vanishes.
         let h = RestoringCurve::polynomial(&[0.0, 1.0], "k").unwrap();
-        assert_eq!((h.positive_vanishing(), h.negative_vanishing()), (None, None));
+        assert_eq!(
+            (h.positive_vanishing(), h.negative_vanishing()),
+            (None, None)
+        );
         // Its potential: α²/2 + α⁴/4.
         assert!((h.potential(0.8) - (0.32 + 0.4096 / 4.0)).abs() < 1e-15);
     }

@@ -388,7 +388,12 @@ mod tests {
     fn presets_and_polynomials_in_si_scale_to_the_plant_curves() {
         let d = c11();
         let p = d
-            .plant(&ShipCurve::Escape { vanishing_deg: 60.0 }, "ship.")
+            .plant(
+                &ShipCurve::Escape {
+                    vanishing_deg: 60.0,
+                },
+                "ship.",
+            )
             .unwrap();
         assert!(p.curve.is_escape());
         assert!((p.scales.angle_unit_deg - 60.0).abs() < 1e-12);

@@ -300,6 +300,188 @@ pub const SAMPLE_METRICS: &[ColumnDef<SampleMetrics>] = columns! { SampleMetrics
         "RMS α with the stabilizer off.";
 };
 
+/// The SI unit of a [`ShipColumn`], from the plant unit of its base column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShipUnit {
+    /// Degrees, from α (× φv in degrees).
+    Degrees,
+    /// Seconds, from plant time (× 1/ω0).
+    Seconds,
+    /// Degrees per second, from α' (× φv ω0 in degrees per second).
+    DegreesPerSecond,
+}
+
+impl ShipUnit {
+    /// The factor from the plant value to the SI value.
+    pub fn factor(self, s: &crate::ShipScales) -> f64 {
+        match self {
+            ShipUnit::Degrees => s.angle_unit_deg,
+            ShipUnit::Seconds => s.time_unit_s,
+            ShipUnit::DegreesPerSecond => s.angle_unit_deg * s.omega0_rad_s,
+        }
+    }
+
+    /// The unit's symbol.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            ShipUnit::Degrees => "°",
+            ShipUnit::Seconds => "s",
+            ShipUnit::DegreesPerSecond => "°/s",
+        }
+    }
+}
+
+/// A column of a study with a `[ship]`: an angle or a time of another column, in degrees
+/// or seconds (after the plant-unit columns of its table).
+#[derive(Debug, Clone, Copy)]
+pub struct ShipColumn {
+    /// Name, as in the CSV header.
+    pub name: &'static str,
+    /// The plant-unit column it converts.
+    pub of: &'static str,
+    /// Its unit.
+    pub unit: ShipUnit,
+    /// Short label for plots.
+    pub label: &'static str,
+}
+
+/// The summary's columns in degrees and seconds (studies with `[ship]`).
+pub const SHIP_SUMMARY: &[ShipColumn] = &[
+    ShipColumn {
+        name: "settling_mean_s",
+        of: "settling_mean",
+        unit: ShipUnit::Seconds,
+        label: "settling time, mean",
+    },
+    ShipColumn {
+        name: "settling_p50_s",
+        of: "settling_p50",
+        unit: ShipUnit::Seconds,
+        label: "settling time, median",
+    },
+    ShipColumn {
+        name: "settling_p90_s",
+        of: "settling_p90",
+        unit: ShipUnit::Seconds,
+        label: "p90 settling time",
+    },
+    ShipColumn {
+        name: "settling_p99_s",
+        of: "settling_p99",
+        unit: ShipUnit::Seconds,
+        label: "p99 settling time",
+    },
+    ShipColumn {
+        name: "settling_max_s",
+        of: "settling_max",
+        unit: ShipUnit::Seconds,
+        label: "settling time, max",
+    },
+    ShipColumn {
+        name: "peak_roll_deg_p99",
+        of: "peak_alpha_p99",
+        unit: ShipUnit::Degrees,
+        label: "peak roll, p99",
+    },
+    ShipColumn {
+        name: "rms_roll_deg_mean",
+        of: "rms_alpha_mean",
+        unit: ShipUnit::Degrees,
+        label: "RMS roll, mean",
+    },
+    ShipColumn {
+        name: "rms_roll_off_deg_mean",
+        of: "rms_alpha_off_mean",
+        unit: ShipUnit::Degrees,
+        label: "RMS roll off, mean",
+    },
+];
+
+/// The sample table's columns in degrees and seconds (studies with `[ship]`).
+pub const SHIP_SAMPLES: &[ShipColumn] = &[
+    ShipColumn {
+        name: "capsize_time_s",
+        of: "capsize_time",
+        unit: ShipUnit::Seconds,
+        label: "capsize time",
+    },
+    ShipColumn {
+        name: "settling_time_s",
+        of: "settling_time",
+        unit: ShipUnit::Seconds,
+        label: "settling time",
+    },
+    ShipColumn {
+        name: "peak_roll_deg",
+        of: "peak_abs_alpha",
+        unit: ShipUnit::Degrees,
+        label: "peak |roll|",
+    },
+    ShipColumn {
+        name: "rms_roll_deg",
+        of: "rms_alpha",
+        unit: ShipUnit::Degrees,
+        label: "RMS roll",
+    },
+    ShipColumn {
+        name: "run_time_s",
+        of: "run_time",
+        unit: ShipUnit::Seconds,
+        label: "run time",
+    },
+    ShipColumn {
+        name: "final_roll_deg",
+        of: "final_alpha",
+        unit: ShipUnit::Degrees,
+        label: "final roll",
+    },
+    ShipColumn {
+        name: "final_roll_rate_deg_s",
+        of: "final_rate",
+        unit: ShipUnit::DegreesPerSecond,
+        label: "final roll rate",
+    },
+    ShipColumn {
+        name: "capsize_time_off_s",
+        of: "capsize_time_off",
+        unit: ShipUnit::Seconds,
+        label: "capsize time, stabilizer off",
+    },
+    ShipColumn {
+        name: "peak_roll_off_deg",
+        of: "peak_abs_alpha_off",
+        unit: ShipUnit::Degrees,
+        label: "peak |roll|, stabilizer off",
+    },
+    ShipColumn {
+        name: "rms_roll_off_deg",
+        of: "rms_alpha_off",
+        unit: ShipUnit::Degrees,
+        label: "RMS roll, stabilizer off",
+    },
+];
+
+/// The ship columns of `study` whose base is among `names`, with the base's index.
+fn ship_columns<'a>(
+    study: &Study,
+    table: &'static [ShipColumn],
+    names: &'a [&'static str],
+) -> impl Iterator<Item = (&'static ShipColumn, usize, f64)> + 'a {
+    let ship = study.sim().hull.ship;
+    table.iter().filter_map(move |c| {
+        let s = ship.as_ref()?;
+        let i = names.iter().position(|n| *n == c.of)?;
+        Some((c, i, c.unit.factor(s)))
+    })
+}
+
+fn converted(v: &Value, factor: f64) -> Value {
+    match v {
+        Value::Float(x) => Value::Float(x * factor),
+        _ => Value::Missing,
+    }
+}
+
 fn coordinate_columns(study: &Study, with_sample: bool) -> Vec<Column> {
     let col = |name: &str, kind| Column {
         name: name.to_string(),
@@ -335,18 +517,41 @@ pub fn sample_metrics(study: &Study) -> impl Iterator<Item = &'static ColumnDef<
     SAMPLE_METRICS.iter().filter(|c| c.presence.in_study(study))
 }
 
+fn stat_names(study: &Study) -> Vec<&'static str> {
+    summary_stats(study).map(|c| c.name).collect()
+}
+
+fn metric_names(study: &Study) -> Vec<&'static str> {
+    sample_metrics(study).map(|c| c.name).collect()
+}
+
+fn ship_column(c: &ShipColumn) -> Column {
+    Column {
+        name: c.name.to_string(),
+        kind: Kind::Float,
+    }
+}
+
 /// Columns of the summary: cell, gains, the axes, then the [`SUMMARY_STATS`] the study
-/// has.
+/// has (and, with `[ship]`, the [`SHIP_SUMMARY`] columns of those).
 pub fn summary_columns(study: &Study) -> Vec<Column> {
     let mut c = coordinate_columns(study, false);
     c.extend(summary_stats(study).map(ColumnDef::column));
+    let names = stat_names(study);
+    c.extend(ship_columns(study, SHIP_SUMMARY, &names).map(|(s, _, _)| ship_column(s)));
     c
 }
 
 /// The summary row of a finished cell.
 pub fn summary_row(study: &Study, r: &CellResult) -> Vec<Value> {
     let mut v = coordinate_values(study, r.index, None);
-    v.extend(summary_stats(study).map(|c| (c.value)(r)));
+    let stats: Vec<Value> = summary_stats(study).map(|c| (c.value)(r)).collect();
+    let names = stat_names(study);
+    let ship: Vec<Value> = ship_columns(study, SHIP_SUMMARY, &names)
+        .map(|(_, i, f)| converted(&stats[i], f))
+        .collect();
+    v.extend(stats);
+    v.extend(ship);
     v
 }
 
@@ -359,12 +564,21 @@ pub fn sample_columns(study: &Study) -> Vec<Column> {
         kind: Kind::Float,
     }));
     c.extend(sample_metrics(study).map(ColumnDef::column));
+    let names = metric_names(study);
+    c.extend(ship_columns(study, SHIP_SAMPLES, &names).map(|(s, _, _)| ship_column(s)));
     c
 }
 
-/// The metric values of one sample under `study`, in [`sample_metrics`] order.
+/// The metric values of one sample under `study`, in [`sample_metrics`] order (and, with
+/// `[ship]`, its [`SHIP_SAMPLES`] values).
 pub fn metric_values(study: &Study, m: &SampleMetrics) -> Vec<Value> {
-    sample_metrics(study).map(|c| (c.value)(m)).collect()
+    let mut v: Vec<Value> = sample_metrics(study).map(|c| (c.value)(m)).collect();
+    let names = metric_names(study);
+    let ship: Vec<Value> = ship_columns(study, SHIP_SAMPLES, &names)
+        .map(|(_, i, f)| converted(&v[i], f))
+        .collect();
+    v.extend(ship);
+    v
 }
 
 /// The metric columns every study has (those of `rollpy.run_batch`).
@@ -467,6 +681,34 @@ pub fn dictionary(study: &Study) -> Vec<ColumnInfo> {
     out.extend(
         sample_metrics(study).map(|c| info("samples", c.name, c.kind, c.unit, c.doc.to_string())),
     );
+    // The ship's columns go after each table's: move the summary's before the samples'.
+    let ship_info = |table, c: &ShipColumn| {
+        info(
+            table,
+            c.name,
+            Kind::Float,
+            c.unit.symbol(),
+            format!(
+                "{} in {}: `{}` converted with the ship's scales.",
+                c.label,
+                c.unit.symbol(),
+                c.of
+            ),
+        )
+    };
+    let stats = stat_names(study);
+    let summary_ship: Vec<ColumnInfo> = ship_columns(study, SHIP_SUMMARY, &stats)
+        .map(|(c, _, _)| ship_info("summary", c))
+        .collect();
+    let at = out
+        .iter()
+        .position(|c| c.table == "samples")
+        .unwrap_or(out.len());
+    out.splice(at..at, summary_ship);
+    let metrics = metric_names(study);
+    out.extend(
+        ship_columns(study, SHIP_SAMPLES, &metrics).map(|(c, _, _)| ship_info("samples", c)),
+    );
     out
 }
 
@@ -479,6 +721,12 @@ pub fn label_and_unit(name: &str) -> Option<(&'static str, &'static str)> {
         .iter()
         .map(|c| (c.name, c.label, c.unit))
         .chain(SAMPLE_METRICS.iter().map(|c| (c.name, c.label, c.unit)))
+        .chain(
+            SHIP_SUMMARY
+                .iter()
+                .chain(SHIP_SAMPLES)
+                .map(|c| (c.name, c.label, c.unit.symbol())),
+        )
         .find(|(n, _, _)| *n == name)
         .map(|(_, l, u)| (l, u))
 }
@@ -556,10 +804,28 @@ mod tests {
     }
 
     #[test]
+    fn every_ship_column_converts_a_column_of_its_table() {
+        for c in SHIP_SUMMARY {
+            assert!(SUMMARY_STATS.iter().any(|s| s.name == c.of), "{}", c.name);
+        }
+        for c in SHIP_SAMPLES {
+            assert!(SAMPLE_METRICS.iter().any(|s| s.name == c.of), "{}", c.name);
+        }
+    }
+
+    #[test]
     fn column_names_are_unique_within_each_table() {
         for names in [
-            SUMMARY_STATS.iter().map(|c| c.name).collect::<Vec<_>>(),
-            SAMPLE_METRICS.iter().map(|c| c.name).collect::<Vec<_>>(),
+            SUMMARY_STATS
+                .iter()
+                .map(|c| c.name)
+                .chain(SHIP_SUMMARY.iter().map(|c| c.name))
+                .collect::<Vec<_>>(),
+            SAMPLE_METRICS
+                .iter()
+                .map(|c| c.name)
+                .chain(SHIP_SAMPLES.iter().map(|c| c.name))
+                .collect::<Vec<_>>(),
         ] {
             for n in &names {
                 assert_eq!(names.iter().filter(|m| *m == n).count(), 1, "{n}");

@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::model::ship::ShipScales;
 use crate::study::{Axis, Study, StudySpec};
 
 /// The part of a study a run computed (`--shard K/N`; 0/1 for the whole study).
@@ -70,6 +71,13 @@ pub struct RunInfo {
     /// Files written beside this one.
     #[serde(default)]
     pub outputs: Vec<String>,
+    /// The ship's derived scales (studies with `[ship]`): what one plant unit of angle,
+    /// time and moment is in degrees, seconds and N·m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ship: Option<ShipScales>,
+    /// The restoring curve, when it is not the paper's α − α².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restoring: Option<String>,
 }
 
 impl RunInfo {
@@ -101,6 +109,11 @@ impl RunInfo {
             threads: 0,
             isa: String::new(),
             outputs: Vec::new(),
+            ship: study.sim().hull.ship,
+            restoring: {
+                let c = &study.sim().hull.curve;
+                (!c.is_escape()).then(|| c.describe())
+            },
         }
     }
 

@@ -79,3 +79,65 @@ fn set_path(node: &mut toml::Value, parts: &[&str], value: toml::Value) -> Resul
     };
     set_path(child, rest, value)
 }
+
+/// The CSV file a study names for its ship's GZ table (`ship.gz.csv`), as written.
+pub fn gz_csv(spec: &StudySpec) -> Option<&str> {
+    spec.ship.as_ref()?.gz.as_ref()?.csv.as_deref()
+}
+
+/// Puts the GZ table of CSV `text` (a header `angle_deg,gz_m`, then one row per node;
+/// `#` starts a comment) inline in place of `ship.gz.csv`, so the resolved study (and
+/// `run.json`) holds the table itself. `name` labels errors, which give the line.
+pub fn inline_gz_csv(spec: &mut StudySpec, text: &str, name: &str) -> Result<(), String> {
+    let Some(gz) = spec.ship.as_mut().and_then(|s| s.gz.as_mut()) else {
+        return Ok(());
+    };
+    let (angles, values) = gz_table_from_csv(text, name)?;
+    gz.csv = None;
+    gz.angle_deg = Some(angles);
+    gz.gz_m = Some(values);
+    Ok(())
+}
+
+/// The columns `angle_deg` and `gz_m` of a CSV table.
+pub fn gz_table_from_csv(text: &str, name: &str) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let mut rows = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.split('#').next().unwrap_or("").trim()))
+        .filter(|(_, l)| !l.is_empty());
+    let Some((hl, header)) = rows.next() else {
+        return Err(format!(
+            "ship.gz.csv = \"{name}\": the file has no table (expected a header angle_deg,gz_m and one row per node)"
+        ));
+    };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let (Some(ia), Some(ig)) = (
+        cols.iter().position(|c| *c == "angle_deg"),
+        cols.iter().position(|c| *c == "gz_m"),
+    ) else {
+        return Err(format!(
+            "ship.gz.csv = \"{name}\", line {hl}: the header `{header}` lacks angle_deg and gz_m (degrees and metres)"
+        ));
+    };
+    let (mut angles, mut values) = (Vec::new(), Vec::new());
+    for (line, row) in rows {
+        let fields: Vec<&str> = row.split(',').map(str::trim).collect();
+        let field = |i: usize, what: &str| -> Result<f64, String> {
+            let f = fields.get(i).copied().unwrap_or("");
+            f.parse::<f64>().map_err(|_| {
+                format!("ship.gz.csv = \"{name}\", line {line}: {what} `{f}` is not a number")
+            })
+        };
+        if fields.len() != cols.len() {
+            return Err(format!(
+                "ship.gz.csv = \"{name}\", line {line}: {} fields, but the header has {}",
+                fields.len(),
+                cols.len()
+            ));
+        }
+        angles.push(field(ia, "angle_deg")?);
+        values.push(field(ig, "gz_m")?);
+    }
+    Ok((angles, values))
+}

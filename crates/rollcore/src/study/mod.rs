@@ -16,6 +16,7 @@ pub mod params;
 pub mod spec;
 
 mod design;
+mod hull;
 mod validate;
 
 use serde::{Deserialize, Deserializer, Serialize};
@@ -27,8 +28,10 @@ use crate::model::controller::Gains;
 use crate::sample::{SampleKey, SampleParams, SimSettings};
 use params::{N_PARAMS, ParamDefault, ParamId};
 pub use spec::{
-    ActuatorSpec, BasinSpec, ControllerSpec, Design, EstimateSpec, GainSet, InitialSpec,
-    OutputSpec, Param, PlantSpec, SimSpec, StudySpec, WaveSpec,
+    ActuatorSpec, BasinSpec, ControllerSpec, CurvePreset, CurveTable, Design, EnvelopeName,
+    EnvelopeSea, EnvelopeSpec, EstimateSpec, GainSet, GustKind, GzSpec, InitialSpec, OutputSpec,
+    Param, ParametricSpec, PlantSpec, RestoringSpec, ShipPreset, ShipSpec, SimSpec, StudySpec,
+    WaveSpec, WindSpec,
 };
 
 /// Upper bound on cells × samples, far beyond any real study, against typos like 1e15.
@@ -52,6 +55,9 @@ enum Source {
         error: ParamId,
         relative: bool,
     },
+    /// Not given: an SI twin that sets nothing, or a required parameter that its given
+    /// twin sets.
+    Absent,
 }
 
 /// A grid axis of the study.
@@ -158,7 +164,7 @@ impl Study {
             Some(b) => validate::basin_grid(b, &spec.initial)?,
         };
         let per_cell = validate::per_cell(&spec, &basin)?;
-        let resolved = validate::resolve(&spec, per_cell)?;
+        let resolved = validate::resolve(&spec, &sim, per_cell)?;
         validate::digital_controller(&sim, &resolved, run_steps)?;
         validate::ranges(&sim, &resolved, &basin)?;
         validate::step_size(&spec, &sim, &resolved)?;
@@ -344,7 +350,19 @@ impl Study {
                     }
                     // Resolved below, once the truth and the error are known.
                     Source::Estimate { .. } => 0.0,
+                    Source::Absent => f64::NAN,
                 };
+            }
+            // A given SI twin sets its plant-units parameter (the validation made sure a
+            // ship gives the scales and that the two are not both given).
+            if let Some(ship) = &self.sim.hull.ship {
+                for def in params::PARAMS {
+                    if let ParamDefault::Twin { of, scale } = def.default
+                        && self.sources[def.id as usize] != Source::Absent
+                    {
+                        v[of as usize] = v[def.id as usize] * scale.factor(ship);
+                    }
+                }
             }
             for (k, source) in self.sources.iter().enumerate() {
                 if let Source::Estimate {
@@ -396,7 +414,8 @@ impl Source {
     ) -> Source {
         match given {
             None => match def.default {
-                ParamDefault::Required => unreachable!("the schema requires `{}`", def.key),
+                // Set by its twin (the validation refuses a study that gives neither).
+                ParamDefault::Required | ParamDefault::Twin { .. } => Source::Absent,
                 ParamDefault::Value(v) => Source::Fixed(v),
                 ParamDefault::Estimate {
                     truth,
@@ -490,13 +509,20 @@ mod tests {
 
     #[test]
     fn every_required_parameter_is_read_from_any_study_file() {
-        // The schema requires these keys, so `Source::of` never meets an absent one.
+        // These keys are given in every valid study (or, for plant.beta, its ship twin).
         let spec = study("random", 4).spec().clone();
         for def in params::PARAMS {
             if def.default == ParamDefault::Required {
                 assert!((def.read)(&spec).is_some(), "{}", def.key);
             }
         }
+        let mut no_beta = spec.clone();
+        no_beta.plant.beta = None;
+        let e = Study::new(no_beta).unwrap_err().to_string();
+        assert!(
+            e.contains("plant.beta") && e.contains("ship.damping_zeta"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -9,8 +9,10 @@
 //! from [`PARAMS`]; its order is the canonical order of grid axes and drawn dimensions.
 
 use crate::model::controller::{Gains, Law};
+use crate::model::hull::DAVENPORT_KAPPA;
 use crate::model::plant::INITIAL_LIMIT;
 use crate::model::sea::JONSWAP_GAMMA;
+use crate::model::ship::ShipScales;
 use crate::sample::{SampleExtras, SampleKey, SampleParams};
 use crate::study::spec::{Param, StudySpec};
 
@@ -70,8 +72,16 @@ impl Domain {
 /// What a parameter is when the study does not give it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ParamDefault {
-    /// The study must give it (the file's schema requires the key).
+    /// The study must give it (or its SI twin).
     Required,
+    /// An SI twin of another parameter: absent unless given, and then it sets that
+    /// parameter (converted to plant units with the ship's scales).
+    Twin {
+        /// The plant-units parameter it sets.
+        of: ParamId,
+        /// Its conversion.
+        scale: Scale,
+    },
     /// This value.
     Value(f64),
     /// The controller's estimate of a true parameter: the true value, corrected by an
@@ -85,6 +95,51 @@ pub enum ParamDefault {
         /// A relative (else absolute) error.
         relative: bool,
     },
+}
+
+/// The conversion of an SI twin to plant units, with a ship's [`ShipScales`]: the plant
+/// value is the SI value times [`Scale::factor`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scale {
+    /// Degrees to α: π/180 / φ_v.
+    Degrees,
+    /// Degrees per second to α': π/180 / (φ_v ω0).
+    DegreesPerSecond,
+    /// Seconds to plant time: ω0.
+    Seconds,
+    /// rad/s to a frequency ratio: 1/ω0.
+    RadPerSecond,
+    /// A heeling lever in metres to plant units: 1 / (GM φ_v).
+    Lever,
+    /// A damping ratio ζ to β: 2.
+    Zeta,
+    /// IMO's decrement coefficient N (1/deg) to β2: (3/4) (180/π) φ_v.
+    ImoN,
+    /// B1 (N·m·s/rad) to β: 1 / (I ω0).
+    B1,
+    /// B2 (N·m·s²/rad²) to β2: φ_v / I.
+    B2,
+    /// B3 (N·m·s³/rad³) to β3: φ_v² ω0 / I.
+    B3,
+}
+
+impl Scale {
+    /// The factor from the SI value to the plant value for a ship of scales `s`.
+    pub fn factor(self, s: &ShipScales) -> f64 {
+        let (phi, w, i) = (s.angle_unit_rad(), s.omega0_rad_s, s.roll_inertia_kgm2);
+        match self {
+            Scale::Degrees => std::f64::consts::PI / 180.0 / phi,
+            Scale::DegreesPerSecond => std::f64::consts::PI / 180.0 / (phi * w),
+            Scale::Seconds => w,
+            Scale::RadPerSecond => 1.0 / w,
+            Scale::Lever => 1.0 / (s.gm_m * phi),
+            Scale::Zeta => 2.0,
+            Scale::ImoN => 0.75 * (180.0 / std::f64::consts::PI) * phi,
+            Scale::B1 => 1.0 / (i * w),
+            Scale::B2 => phi / i,
+            Scale::B3 => phi * phi * w / i,
+        }
+    }
 }
 
 /// One study parameter (see the module documentation).
@@ -125,6 +180,7 @@ impl ParamDef {
             ParamDefault::Estimate { truth, error, .. } => {
                 format!("`{}`, corrected by `{}`", truth.key(), error.key())
             }
+            ParamDefault::Twin { of, .. } => format!("absent (sets `{}`)", of.key()),
         }
     }
 }
@@ -177,7 +233,7 @@ param_table! {
     Beta {
         key: "plant.beta", domain: Domain::ANY, default: ParamDefault::Required,
         beyond_paper: false, batch: Some("beta"), label: "damping β", unit: "",
-        read: |s| Some(&s.plant.beta), write: |p, v| p.plant.beta = v,
+        read: |s| s.plant.beta.as_ref(), write: |p, v| p.plant.beta = v,
         doc: "Damping β of (14).",
     }
     Amplitude {
@@ -331,6 +387,178 @@ param_table! {
         read: |s| s.estimate.phase_error.as_ref(), write: |_p, _v| {},
         doc: "Error e of the estimate φ̂ = φ0 + e, when estimate.phase is absent.",
     }
+    Beta2 {
+        key: "plant.beta2", domain: Domain::NONNEG, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "quadratic damping β2", unit: "",
+        read: |s| s.plant.beta2.as_ref(), write: |p, v| p.extras.hull.beta2 = v,
+        doc: "Quadratic damping β2 of the term β2 |α'| α'.",
+    }
+    Beta3 {
+        key: "plant.beta3", domain: Domain::NONNEG, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "cubic damping β3", unit: "",
+        read: |s| s.plant.beta3.as_ref(), write: |p, v| p.extras.hull.beta3 = v,
+        doc: "Cubic damping β3 of the term β3 α'³.",
+    }
+    GmAmplitude {
+        key: "parametric.gm_amplitude_ratio", domain: Domain::NONNEG, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "GM modulation h = GMa/GM0", unit: "",
+        read: |s| s.parametric.as_ref().map(|p| &p.gm_amplitude_ratio),
+        write: |p, v| p.extras.hull.gm_amplitude_ratio = v,
+        doc: "Parametric modulation h = GMa / GM0 of the restoring moment, (1 + h e(τ) cos(Ωe τ + ψ)) r(α).",
+    }
+    EncounterOmega {
+        key: "parametric.encounter_omega", domain: Domain::NONNEG, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "encounter frequency Ωe", unit: "× ω0",
+        read: |s| s.parametric.as_ref().and_then(|p| p.encounter_omega.as_ref()),
+        write: |p, v| p.extras.hull.encounter_omega = v,
+        doc: "Encounter frequency Ωe of the modulation over the natural roll frequency (parametric roll near Ωe = 2).",
+    }
+    ParametricPhase {
+        key: "parametric.phase", domain: Domain::ANY, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "modulation phase ψ", unit: "rad",
+        read: |s| s.parametric.as_ref().map(|p| &p.phase),
+        write: |p, v| p.extras.hull.parametric_phase = v,
+        doc: "Phase ψ of the modulation.",
+    }
+    WindLever {
+        key: "wind.lever", domain: Domain::ANY, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "steady wind lever λ1", unit: "plant units",
+        read: |s| s.wind.as_ref().and_then(|w| w.lever.as_ref()),
+        write: |p, v| p.extras.hull.wind_lever = v,
+        doc: "Steady wind heeling lever λ1 = l_w1 / (GM φv), a moment independent of the angle.",
+    }
+    GustLever {
+        key: "wind.gust_lever", domain: Domain::ANY, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "gust lever λ2", unit: "plant units",
+        read: |s| s.wind.as_ref().and_then(|w| w.gust_lever.as_ref()),
+        write: |p, v| p.extras.hull.gust_lever = v,
+        doc: "The lever λ2 a step gust brings (wind.gust = \"step\").",
+    }
+    GustTime {
+        key: "wind.gust_time", domain: Domain::NONNEG, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "gust start", unit: "1/ω0",
+        read: |s| s.wind.as_ref().and_then(|w| w.gust_time.as_ref()),
+        write: |p, v| p.extras.hull.gust_time = v,
+        doc: "When the step gust starts.",
+    }
+    GustRise {
+        key: "wind.gust_rise", domain: Domain::NONNEG, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "gust rise time", unit: "1/ω0",
+        read: |s| s.wind.as_ref().and_then(|w| w.gust_rise.as_ref()),
+        write: |p, v| p.extras.hull.gust_rise = v,
+        doc: "Rise time of the step gust (smoothstep; 0 is a step).",
+    }
+    WindSpeed {
+        key: "wind.mean_speed", domain: Domain::POSITIVE, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "mean wind speed Ū", unit: "m/s",
+        read: |s| s.wind.as_ref().and_then(|w| w.mean_speed.as_ref()),
+        write: |p, v| p.extras.hull.wind_speed = v,
+        doc: "Mean wind speed Ū of a Davenport gust (wind.gust = \"davenport\"): λ = λ1 (U/Ū)².",
+    }
+    WindKappa {
+        key: "wind.kappa", domain: Domain::NONNEG, default: ParamDefault::Value(DAVENPORT_KAPPA),
+        beyond_paper: true, batch: None, label: "surface drag coefficient κ", unit: "",
+        read: |s| s.wind.as_ref().and_then(|w| w.kappa.as_ref()),
+        write: |p, v| p.extras.hull.wind_kappa = v,
+        doc: "Surface drag coefficient κ of the Davenport spectrum.",
+    }
+    GmError {
+        key: "estimate.gm_error", domain: Domain::RELATIVE_ERROR, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "relative GM error of r̂", unit: "",
+        read: |s| s.estimate.gm_error.as_ref(), write: |p, v| p.extras.hull.gm_error = v,
+        doc: "Relative GM error e of the controller's curve, r̂ = r + e sin(φv α)/φv (a KG error; needs [ship]).",
+    }
+    GzScaleError {
+        key: "estimate.gz_scale_error", domain: Domain::RELATIVE_ERROR, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "relative scale error of r̂", unit: "",
+        read: |s| s.estimate.gz_scale_error.as_ref(), write: |p, v| p.extras.hull.gz_scale_error = v,
+        doc: "Relative scale error e of the controller's curve, r̂ = (1 + e) r.",
+    }
+    Alpha0Deg {
+        key: "initial.alpha_deg", domain: Domain::new(-180.0, false, 180.0),
+        default: ParamDefault::Twin { of: ParamId::Alpha0, scale: Scale::Degrees },
+        beyond_paper: false, batch: None, label: "initial roll φ(0)", unit: "°",
+        read: |s| s.initial.alpha_deg.as_ref(), write: |_p, _v| {},
+        doc: "Initial roll angle in degrees (with [ship]).",
+    }
+    Rate0DegS {
+        key: "initial.rate_deg_s", domain: Domain::INITIAL,
+        default: ParamDefault::Twin { of: ParamId::Rate0, scale: Scale::DegreesPerSecond },
+        beyond_paper: false, batch: None, label: "initial roll rate φ'(0)", unit: "°/s",
+        read: |s| s.initial.rate_deg_s.as_ref(), write: |_p, _v| {},
+        doc: "Initial roll rate in degrees per second (with [ship]).",
+    }
+    WindLeverM {
+        key: "wind.lever_m", domain: Domain::ANY,
+        default: ParamDefault::Twin { of: ParamId::WindLever, scale: Scale::Lever },
+        beyond_paper: false, batch: None, label: "steady wind lever l_w1", unit: "m",
+        read: |s| s.wind.as_ref().and_then(|w| w.lever_m.as_ref()), write: |_p, _v| {},
+        doc: "Steady wind heeling lever l_w1 in metres (with [ship]).",
+    }
+    GustLeverM {
+        key: "wind.gust_lever_m", domain: Domain::ANY,
+        default: ParamDefault::Twin { of: ParamId::GustLever, scale: Scale::Lever },
+        beyond_paper: false, batch: None, label: "gust lever l_w2", unit: "m",
+        read: |s| s.wind.as_ref().and_then(|w| w.gust_lever_m.as_ref()), write: |_p, _v| {},
+        doc: "Step gust lever l_w2 in metres (with [ship]).",
+    }
+    GustTimeS {
+        key: "wind.gust_time_s", domain: Domain::NONNEG,
+        default: ParamDefault::Twin { of: ParamId::GustTime, scale: Scale::Seconds },
+        beyond_paper: false, batch: None, label: "gust start", unit: "s",
+        read: |s| s.wind.as_ref().and_then(|w| w.gust_time_s.as_ref()), write: |_p, _v| {},
+        doc: "When the step gust starts, in seconds (with [ship]).",
+    }
+    GustRiseS {
+        key: "wind.gust_rise_s", domain: Domain::NONNEG,
+        default: ParamDefault::Twin { of: ParamId::GustRise, scale: Scale::Seconds },
+        beyond_paper: false, batch: None, label: "gust rise time", unit: "s",
+        read: |s| s.wind.as_ref().and_then(|w| w.gust_rise_s.as_ref()), write: |_p, _v| {},
+        doc: "Rise time of the step gust in seconds (with [ship]).",
+    }
+    EncounterOmegaRadS {
+        key: "parametric.encounter_omega_rad_s", domain: Domain::NONNEG,
+        default: ParamDefault::Twin { of: ParamId::EncounterOmega, scale: Scale::RadPerSecond },
+        beyond_paper: false, batch: None, label: "encounter frequency ωe", unit: "rad/s",
+        read: |s| s.parametric.as_ref().and_then(|p| p.encounter_omega_rad_s.as_ref()),
+        write: |_p, _v| {},
+        doc: "Encounter frequency ωe in rad/s (with [ship]).",
+    }
+    ShipZeta {
+        key: "ship.damping_zeta", domain: Domain::ANY,
+        default: ParamDefault::Twin { of: ParamId::Beta, scale: Scale::Zeta },
+        beyond_paper: false, batch: None, label: "linear damping ratio ζ", unit: "",
+        read: |s| s.ship.as_ref().and_then(|h| h.damping_zeta.as_ref()), write: |_p, _v| {},
+        doc: "Linear damping as a fraction of critical, ζ: β = 2ζ.",
+    }
+    ShipB1 {
+        key: "ship.damping_b1", domain: Domain::ANY,
+        default: ParamDefault::Twin { of: ParamId::Beta, scale: Scale::B1 },
+        beyond_paper: false, batch: None, label: "linear damping B1", unit: "N·m·s/rad",
+        read: |s| s.ship.as_ref().and_then(|h| h.damping_b1.as_ref()), write: |_p, _v| {},
+        doc: "Linear damping B1: β = B1 / ((I44 + A44) ω0).",
+    }
+    ShipN {
+        key: "ship.damping_n", domain: Domain::NONNEG,
+        default: ParamDefault::Twin { of: ParamId::Beta2, scale: Scale::ImoN },
+        beyond_paper: false, batch: None, label: "roll decrement coefficient N", unit: "1/°",
+        read: |s| s.ship.as_ref().and_then(|h| h.damping_n.as_ref()), write: |_p, _v| {},
+        doc: "IMO's roll-decrement coefficient N (δφ = N φm² per half cycle, in degrees): β2 = (3/4) N (180/π) φv.",
+    }
+    ShipB2 {
+        key: "ship.damping_b2", domain: Domain::NONNEG,
+        default: ParamDefault::Twin { of: ParamId::Beta2, scale: Scale::B2 },
+        beyond_paper: false, batch: None, label: "quadratic damping B2", unit: "N·m·s²/rad²",
+        read: |s| s.ship.as_ref().and_then(|h| h.damping_b2.as_ref()), write: |_p, _v| {},
+        doc: "Quadratic damping B2: β2 = B2 φv / (I44 + A44).",
+    }
+    ShipB3 {
+        key: "ship.damping_b3", domain: Domain::NONNEG,
+        default: ParamDefault::Twin { of: ParamId::Beta3, scale: Scale::B3 },
+        beyond_paper: false, batch: None, label: "cubic damping B3", unit: "N·m·s³/rad³",
+        read: |s| s.ship.as_ref().and_then(|h| h.damping_b3.as_ref()), write: |_p, _v| {},
+        doc: "Cubic damping B3: β3 = B3 φv² ω0 / (I44 + A44).",
+    }
 }
 
 /// Number of study parameters.
@@ -345,6 +573,14 @@ impl ParamId {
     /// Its dotted key.
     pub fn key(self) -> &'static str {
         self.def().key
+    }
+
+    /// The SI twins that set this parameter (in [`PARAMS`] order).
+    pub fn twins(self) -> impl Iterator<Item = (&'static ParamDef, Scale)> {
+        PARAMS.iter().filter_map(move |p| match p.default {
+            ParamDefault::Twin { of, scale } if of == self => Some((p, scale)),
+            _ => None,
+        })
     }
 }
 

@@ -11,6 +11,8 @@ use serde::{Deserialize, Serialize};
 use crate::dist::Distribution;
 use crate::model::actuator_dynamics::ActuatorModel;
 use crate::model::controller::Law;
+use crate::model::hull::Modulation;
+use crate::model::sea::Spectrum;
 use crate::model::wave::WaveKind;
 
 /// One parameter of the study: fixed, a grid axis, or a per-sample distribution.
@@ -252,9 +254,20 @@ pub struct SimSpec {
     /// Time the roll must stay in the band at the end to count as settled (default 0).
     #[serde(default)]
     pub settling_dwell: f64,
-    /// Capsize threshold on α (default 1).
+    /// Capsize threshold on α (default 1, the positive vanishing angle of the paper's
+    /// and every ship's curve).
     #[serde(default = "one")]
     pub capsize_threshold: f64,
+    /// Capsize threshold on the negative side (default: the curve's negative vanishing
+    /// angle, if it has one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capsize_threshold_negative: Option<f64>,
+    /// The capsize threshold in degrees, with `[ship]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capsize_threshold_deg: Option<f64>,
+    /// The negative capsize threshold in degrees, with `[ship]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub capsize_threshold_negative_deg: Option<f64>,
     /// Sample period of a digital controller with zero-order hold (absent: continuous).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub control_period: Option<f64>,
@@ -286,8 +299,359 @@ fn one_param() -> Param {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSpec {
-    /// Damping β of (14).
-    pub beta: Param,
+    /// Damping β of (14) (required, unless `[ship]` gives the linear damping).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta: Option<Param>,
+    /// Quadratic damping β2 of β2 |α'| α' (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta2: Option<Param>,
+    /// Cubic damping β3 of β3 α'³ (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beta3: Option<Param>,
+    /// The restoring curve in plant units (default: the paper's "escape", α − α²).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restoring: Option<RestoringSpec>,
+}
+
+/// A restoring curve in plant units as written in a study file: a preset name, or a
+/// table `{ polynomial = [c2, c3, ...] }` (r = α + c2 α² + ...) or
+/// `{ alpha = [...], r = [...], symmetric = bool }` (PCHIP through the nodes).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum RestoringSpec {
+    /// `"escape"`, `"softening"` or `"linear"`.
+    Preset(CurvePreset),
+    /// A polynomial or a table.
+    Curve(CurveTable),
+}
+
+/// A named restoring curve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CurvePreset {
+    /// α − α² (the paper's).
+    Escape,
+    /// α − α³.
+    Softening,
+    /// α.
+    Linear,
+}
+
+/// A polynomial or a table of a restoring curve in plant units.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurveTable {
+    /// [c2, c3, ...] of r = α + c2 α² + c3 α³ + ...
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polynomial: Option<Vec<f64>>,
+    /// Table nodes α_k.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<Vec<f64>>,
+    /// Table values r_k.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r: Option<Vec<f64>>,
+    /// Mirror a one-sided table as an odd function (default: when no α is negative).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub symmetric: Option<bool>,
+}
+
+impl<'de> Deserialize<'de> for RestoringSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = RestoringSpec;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(
+                    "\"escape\", \"softening\", \"linear\", { polynomial = [c2, c3, ...] } or { alpha = [...], r = [...] }",
+                )
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<RestoringSpec, E> {
+                CurvePreset::deserialize(de::value::StrDeserializer::<E>::new(v))
+                    .map(RestoringSpec::Preset)
+                    .map_err(|_| {
+                        E::custom(format!(
+                            "unknown restoring curve \"{v}\", expected \"escape\", \"softening\", \"linear\", or a table {{ polynomial = [...] }} or {{ alpha = [...], r = [...] }}"
+                        ))
+                    })
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<RestoringSpec, A::Error> {
+                CurveTable::deserialize(de::value::MapAccessDeserializer::new(map))
+                    .map(RestoringSpec::Curve)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// The ship section: physical data from which the plant is made dimensionless (see
+/// [`crate::ShipScales`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShipSpec {
+    /// Displacement Δ (t).
+    pub displacement: f64,
+    /// Metacentric height GM (m).
+    pub gm: f64,
+    /// Natural roll period (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_period: Option<f64>,
+    /// Roll inertia with added inertia, I44 + A44 (kg·m²).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_inertia: Option<f64>,
+    /// Roll radius of gyration with added mass (m): I44 + A44 = Δ k².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_gyradius: Option<f64>,
+    /// The GZ curve: a table in degrees and metres, a CSV file of one, or a polynomial.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gz: Option<GzSpec>,
+    /// A preset curve scaled to the ship instead of a GZ table: "escape" or "softening".
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restoring: Option<ShipPreset>,
+    /// The angle of vanishing stability of the preset (degrees).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vanishing_angle_deg: Option<f64>,
+    /// Linear damping as a fraction of critical, ζ (β = 2ζ).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_zeta: Option<Param>,
+    /// Linear damping B1 (N·m·s/rad).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_b1: Option<Param>,
+    /// IMO's roll-decrement coefficient N (1/deg): δφ = N φ_m² per half cycle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_n: Option<Param>,
+    /// Quadratic damping B2 (N·m·s²/rad²).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_b2: Option<Param>,
+    /// Cubic damping B3 (N·m·s³/rad³).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub damping_b3: Option<Param>,
+}
+
+/// A preset curve scaled to a ship's vanishing angle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShipPreset {
+    /// GZ = GM φ (1 − φ/φ_v).
+    Escape,
+    /// GZ = GM φ (1 − (φ/φ_v)²).
+    Softening,
+}
+
+/// A ship's GZ curve as written: `{ angle_deg = [...], gz_m = [...] }`,
+/// `{ csv = "file" }` (columns `angle_deg,gz_m`, read by the front end relative to the
+/// study file) or `{ polynomial_rad = [g1, g2, ...] }` (GZ = g1 φ + g2 φ² + ..., φ in rad).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GzSpec {
+    /// Heel angles (degrees).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_deg: Option<Vec<f64>>,
+    /// GZ (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gz_m: Option<Vec<f64>>,
+    /// A CSV file with the table.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub csv: Option<String>,
+    /// Coefficients of a polynomial GZ (m, φ in rad).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub polynomial_rad: Option<Vec<f64>>,
+    /// Mirror a one-sided table as an odd function (default: when no angle is negative).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub symmetric: Option<bool>,
+}
+
+/// Parametric roll as written in a study file: the restoring moment modulated by
+/// h e(τ) cos(Ωe τ + ψ).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParametricSpec {
+    /// h = GMa / GM0.
+    pub gm_amplitude_ratio: Param,
+    /// Ωe (× ω0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encounter_omega: Option<Param>,
+    /// ωe (rad/s), with `[ship]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encounter_omega_rad_s: Option<Param>,
+    /// ψ (rad).
+    #[serde(default = "zero", skip_serializing_if = "is_zero")]
+    pub phase: Param,
+    /// "curve" ((1 + h) r(α), default) or "linear" (r(α) + h α).
+    #[serde(default = "curve_modulation")]
+    pub modulation: Modulation,
+    /// "regular" (e = 1, default), "wave" (the envelope of the irregular [wave]) or a
+    /// sea of its own `{ spectrum, gamma, components }` peaked at Ωe.
+    #[serde(default, skip_serializing_if = "EnvelopeSpec::is_regular")]
+    pub envelope: EnvelopeSpec,
+}
+
+fn curve_modulation() -> Modulation {
+    Modulation::Curve
+}
+
+/// The envelope of the modulation as written in a study file.
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
+#[serde(untagged)]
+pub enum EnvelopeSpec {
+    /// "regular" or "wave".
+    Named(EnvelopeName),
+    /// A sea of its own.
+    Sea(EnvelopeSea),
+    /// e = 1 (the default).
+    #[default]
+    #[serde(skip)]
+    Regular,
+}
+
+impl EnvelopeSpec {
+    fn is_regular(&self) -> bool {
+        matches!(
+            self,
+            EnvelopeSpec::Regular | EnvelopeSpec::Named(EnvelopeName::Regular)
+        )
+    }
+}
+
+/// A named envelope.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EnvelopeName {
+    /// e = 1.
+    Regular,
+    /// The envelope of the study's irregular `[wave]`.
+    Wave,
+}
+
+/// An envelope's own sea: `{ spectrum = "jonswap", gamma = 3.3, components = 64 }`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EnvelopeSea {
+    /// The spectrum (with its γ).
+    #[serde(flatten)]
+    pub spectrum: Spectrum,
+    /// Its components (default 64).
+    #[serde(default = "default_envelope_components")]
+    pub components: u32,
+}
+
+fn default_envelope_components() -> u32 {
+    64
+}
+
+impl<'de> Deserialize<'de> for EnvelopeSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = EnvelopeSpec;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(
+                    "\"regular\", \"wave\" or { spectrum = ..., gamma = ..., components = ... }",
+                )
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<EnvelopeSpec, E> {
+                EnvelopeName::deserialize(de::value::StrDeserializer::<E>::new(v))
+                    .map(EnvelopeSpec::Named)
+                    .map_err(|_| {
+                        E::custom(format!(
+                            "unknown envelope \"{v}\", expected \"regular\", \"wave\" or a sea {{ spectrum = \"jonswap\", gamma = 3.3, components = 64 }}"
+                        ))
+                    })
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<EnvelopeSpec, A::Error> {
+                #[derive(Deserialize)]
+                #[serde(deny_unknown_fields)]
+                struct Keys {
+                    spectrum: String,
+                    #[serde(default)]
+                    gamma: Option<f64>,
+                    #[serde(default = "default_envelope_components")]
+                    components: u32,
+                }
+                let k = Keys::deserialize(de::value::MapAccessDeserializer::new(map))?;
+                let spectrum = match (k.spectrum.as_str(), k.gamma) {
+                    ("pierson_moskowitz", None) => Spectrum::PiersonMoskowitz,
+                    ("pierson_moskowitz", Some(_)) => {
+                        return Err(de::Error::custom(
+                            "no gamma with spectrum = \"pierson_moskowitz\" (it is JONSWAP's)",
+                        ));
+                    }
+                    ("jonswap", g) => Spectrum::Jonswap {
+                        gamma: g.unwrap_or(crate::model::sea::JONSWAP_GAMMA),
+                    },
+                    (other, _) => {
+                        return Err(de::Error::custom(format!(
+                            "unknown spectrum \"{other}\", expected \"jonswap\" or \"pierson_moskowitz\""
+                        )));
+                    }
+                };
+                Ok(EnvelopeSpec::Sea(EnvelopeSea {
+                    spectrum,
+                    components: k.components,
+                }))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// Wind as written in a study file: a steady heeling lever and a gust.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindSpec {
+    /// Steady lever λ1 (plant units).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lever: Option<Param>,
+    /// Steady lever l_w1 (m), with `[ship]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lever_m: Option<Param>,
+    /// The gust: "none" (default), "step" or "davenport".
+    #[serde(default, skip_serializing_if = "GustKind::is_none")]
+    pub gust: GustKind,
+    /// A step gust's lever λ2 (plant units).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gust_lever: Option<Param>,
+    /// A step gust's lever l_w2 (m), with `[ship]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gust_lever_m: Option<Param>,
+    /// When a step gust starts (1/ω0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gust_time: Option<Param>,
+    /// When a step gust starts (s), with `[ship]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gust_time_s: Option<Param>,
+    /// A step gust's rise time (1/ω0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gust_rise: Option<Param>,
+    /// A step gust's rise time (s), with `[ship]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gust_rise_s: Option<Param>,
+    /// A Davenport gust's mean wind speed Ū (m/s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_speed: Option<Param>,
+    /// The Davenport spectrum's surface drag coefficient κ (default 0.0025).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kappa: Option<Param>,
+    /// Components of a Davenport gust record (default 64).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub components: Option<u32>,
+}
+
+/// The kind of gust.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GustKind {
+    /// No gust.
+    #[default]
+    None,
+    /// A step to the gust lever.
+    Step,
+    /// A Davenport gust spectrum.
+    Davenport,
+}
+
+impl GustKind {
+    fn is_none(&self) -> bool {
+        *self == GustKind::None
+    }
 }
 
 /// The wave as written in a study file.
@@ -337,6 +701,12 @@ pub struct ControllerSpec {
     /// Delay from measurement to actuator.
     #[serde(default = "zero", skip_serializing_if = "is_zero")]
     pub delay: Param,
+    /// The law also cancels the parametric modulation, with the true h(τ) (an oracle).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub cancel_parametric: bool,
+    /// The feed-forward includes the wind moment (measured by an anemometer).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub feedforward_wind: bool,
 }
 
 impl Default for ControllerSpec {
@@ -346,6 +716,8 @@ impl Default for ControllerSpec {
             noise_alpha: zero(),
             noise_rate: zero(),
             delay: zero(),
+            cancel_parametric: false,
+            feedforward_wind: false,
         }
     }
 }
@@ -387,6 +759,15 @@ pub struct EstimateSpec {
     /// Error of φ̂ (rad) when `phase` is absent: φ̂ = φ0 + e.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub phase_error: Option<Param>,
+    /// The controller's restoring curve r̂, when it is not the true one (plant units).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restoring: Option<RestoringSpec>,
+    /// Relative GM error of the controller's curve: r̂ = r + e sin(φ_v α)/φ_v.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gm_error: Option<Param>,
+    /// Relative scale error of the controller's curve: r̂ = (1 + e) r.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gz_scale_error: Option<Param>,
 }
 
 /// The actuator as written in a study file.
@@ -432,6 +813,12 @@ pub struct InitialSpec {
     /// α'(0).
     #[serde(default = "zero")]
     pub rate: Param,
+    /// α(0) in degrees, with `[ship]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha_deg: Option<Param>,
+    /// α'(0) in degrees per second, with `[ship]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_deg_s: Option<Param>,
 }
 
 impl Default for InitialSpec {
@@ -439,6 +826,8 @@ impl Default for InitialSpec {
         Self {
             alpha: zero(),
             rate: zero(),
+            alpha_deg: None,
+            rate_deg_s: None,
         }
     }
 }
@@ -530,6 +919,15 @@ pub struct StudySpec {
     /// A grid of initial states per cell (a safe-basin study).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub basin: Option<BasinSpec>,
+    /// The ship's physical data (the plant is then scaled from them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ship: Option<ShipSpec>,
+    /// Parametric roll: the restoring moment modulated at the encounter frequency.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parametric: Option<ParametricSpec>,
+    /// Wind: a steady heeling lever and a gust.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wind: Option<WindSpec>,
     /// Gain sets (one more grid axis; may be omitted with `controller.law = "off"`).
     #[serde(default)]
     pub gains: Vec<GainSet>,

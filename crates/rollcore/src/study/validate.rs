@@ -8,8 +8,10 @@ use crate::model::actuator::MAX_TORQUE;
 use crate::model::actuator_dynamics::ActuatorModel;
 use crate::model::controller::{ControlMode, Gains, Law};
 use crate::model::sea::{MAX_COMPONENTS, SeaState, Spectrum};
+use crate::model::ship::ShipScales;
 use crate::model::wave::WaveKind;
 use crate::sample::{DEFAULT_COMPONENTS, ModelOptions, SettlingBand, SimSettings};
+use crate::study::hull;
 use crate::study::params::{Domain, N_PARAMS, PARAMS, ParamDefault, ParamId};
 use crate::study::spec::{BasinSpec, Design, GainSet, InitialSpec, Param, StudySpec};
 use crate::study::{Axis, MAX_AXIS_VALUES, MAX_TOTAL_SAMPLES, Source};
@@ -30,12 +32,16 @@ pub(super) fn add_off_gain_set(spec: &mut StudySpec) {
 /// The settings every sample shares, checked, and the RK4 steps of a run.
 pub(super) fn settings(spec: &StudySpec) -> Result<(SimSettings, u64), ParamError> {
     let s = &spec.sim;
+    let hull = hull::hull_model(spec)?;
+    hull::check_options(spec, &hull)?;
+    let (capsize_threshold, capsize_threshold_negative) = hull::thresholds(spec, &hull)?;
     let sim = SimSettings {
         dt: s.dt,
         duration: s.duration,
         settling: SettlingBand::from_options(s.settling_band, s.settling_relative, "sim.")?,
         settling_dwell: s.settling_dwell,
-        capsize_threshold: s.capsize_threshold,
+        capsize_threshold,
+        capsize_threshold_negative,
         control: match s.control_period {
             Some(period) => ControlMode::Sampled { period },
             None => ControlMode::Continuous,
@@ -46,6 +52,7 @@ pub(super) fn settings(spec: &StudySpec) -> Result<(SimSettings, u64), ParamErro
             actuator: spec.actuator.model,
             compare_off: s.compare_off,
         },
+        hull,
     };
     check_options(spec, &sim)?;
     let steps = sim.validate().map_err(|e| e.prefixed("sim."))?;
@@ -122,17 +129,29 @@ pub(super) struct Resolved {
     pub(super) dims: Vec<ParamId>,
     /// The value of each parameter as written, if given.
     given: Vec<Option<Param>>,
+    /// The ship's scales, which convert SI twins.
+    ship: Option<ShipScales>,
 }
 
 impl Resolved {
-    /// Smallest and largest value parameter `id` can take in the study.
+    /// Smallest and largest value parameter `id` can take in the study (in plant units:
+    /// a given SI twin's values, converted).
     fn bounds(&self, id: ParamId) -> (f64, f64) {
+        if let Some(ship) = &self.ship {
+            for (twin, scale) in id.twins() {
+                if let Some(p) = &self.given[twin.id as usize] {
+                    let (lo, hi) = p.bounds();
+                    let f = scale.factor(ship);
+                    return (lo * f, hi * f);
+                }
+            }
+        }
         match &self.given[id as usize] {
             Some(p) => p.bounds(),
             None => match id.def().default {
                 ParamDefault::Value(v) => (v, v),
                 ParamDefault::Estimate { truth, .. } => self.bounds(truth),
-                ParamDefault::Required => (0.0, 0.0),
+                ParamDefault::Required | ParamDefault::Twin { .. } => (0.0, 0.0),
             },
         }
     }
@@ -143,6 +162,13 @@ impl Resolved {
 
     fn hi(&self, id: ParamId) -> f64 {
         self.bounds(id).1
+    }
+
+    /// The key the study gives `id` by: its own, or its SI twin's.
+    fn given_key(&self, id: ParamId) -> &'static str {
+        id.twins()
+            .find(|(t, _)| self.given[t.id as usize].is_some())
+            .map_or(id.key(), |(t, _)| t.key)
     }
 
     /// The parameter as written in the study, or its largest value.
@@ -160,8 +186,16 @@ impl Resolved {
 
 /// Checks the study's size and every parameter against its domain, and resolves where
 /// each value comes from.
-pub(super) fn resolve(spec: &StudySpec, per_cell: u64) -> Result<Resolved, ParamError> {
-    let given: Vec<Option<Param>> = PARAMS.iter().map(|d| (d.read)(spec).cloned()).collect();
+pub(super) fn resolve(
+    spec: &StudySpec,
+    sim: &SimSettings,
+    per_cell: u64,
+) -> Result<Resolved, ParamError> {
+    let mut given: Vec<Option<Param>> = PARAMS.iter().map(|d| (d.read)(spec).cloned()).collect();
+    // With a ship the torque scale is its moment unit (the study may not give it).
+    if let Some(ship) = &sim.hull.ship {
+        given[ParamId::TorqueScale as usize] = Some(Param::Fixed(ship.moment_unit_nm));
+    }
     // The study's size, from the axes' lengths alone: refuse a huge grid before
     // building any of it.
     let n_cells = given
@@ -202,6 +236,7 @@ pub(super) fn resolve(spec: &StudySpec, per_cell: u64) -> Result<Resolved, Param
         axes,
         dims,
         given,
+        ship: sim.hull.ship,
     })
 }
 
@@ -292,7 +327,28 @@ pub(super) fn ranges(
             }
         }
     }
-    // The initial roll must be on the safe side of the capsize threshold.
+    // The initial roll must be on the safe side of the capsize thresholds.
+    let a_lo = if basin.is_empty() {
+        r.lo(ParamId::Alpha0)
+    } else {
+        basin.iter().fold(f64::INFINITY, |m, &(a, _)| m.min(a))
+    };
+    if let Some(neg) = sim.capsize_threshold_negative
+        && a_lo <= neg
+    {
+        return Err(ParamError::range(
+            if basin.is_empty() {
+                r.given_key(ParamId::Alpha0)
+            } else {
+                "basin.alpha"
+            },
+            a_lo,
+            format!(
+                "values above sim.capsize_threshold_negative = {} (α, plant units): {a_lo} is the smallest α this study can list or draw; narrow or bound it",
+                short(neg)
+            ),
+        ));
+    }
     let a_hi = if basin.is_empty() {
         r.hi(ParamId::Alpha0)
     } else {
@@ -301,7 +357,7 @@ pub(super) fn ranges(
     if a_hi >= sim.capsize_threshold {
         return Err(ParamError::range(
             if basin.is_empty() {
-                "initial.alpha"
+                r.given_key(ParamId::Alpha0)
             } else {
                 "basin.alpha"
             },
@@ -379,9 +435,36 @@ pub(super) fn step_size(
             "the mechanism's torque ripple at twice the top rotor speed",
         );
     }
+    if let Some((rate, what)) = hull::fastest(&sim.hull, r.hi(ParamId::EncounterOmega))
+        && rate > fastest.0
+    {
+        fastest = (rate, what);
+    }
+    // The controller's curve errs by e in its slope: the closed loop's stiffness is
+    // 1 + k2 − e (a GM or scale error e of r̂).
+    let curve_error = r
+        .hi(ParamId::GmError)
+        .max(r.hi(ParamId::GzScaleError))
+        .max(0.0);
     for (gi, g) in spec.gains.iter().enumerate() {
         if g.law_in(spec) == Law::Off {
             continue;
+        }
+        if matches!(g.law_in(spec), Law::Paper | Law::NoFeedforward)
+            && curve_error > 0.0
+            && 1.0 + g.k2 - curve_error <= 0.0
+            && !spec.allow_unstable
+        {
+            return Err(ParamError::UnstableGains {
+                k1: g.k1,
+                k2: g.k2,
+                beta: beta_lo,
+                reason: format!(
+                    "gain set `{}` (gains[{gi}]): with the controller's curve in error by up to e = {curve_error}, the closed loop's stiffness 1 + k2 - e = {} is not positive; set allow_unstable = true to study it anyway",
+                    g.name,
+                    1.0 + g.k2 - curve_error
+                ),
+            });
         }
         let gains = Gains { k1: g.k1, k2: g.k2 };
         gains.validate(beta_lo, spec.allow_unstable).map_err(|e| match e {
@@ -461,7 +544,7 @@ pub(super) fn kernel(spec: &StudySpec, sim: &SimSettings, r: &Resolved) -> Kerne
         };
         r.bounds(d.id) == (v, v)
     });
-    if !sim.model.beyond_paper() && paper_laws && paper_values {
+    if !sim.beyond_paper() && paper_laws && paper_values {
         Kernel::Paper
     } else {
         Kernel::Detailed
