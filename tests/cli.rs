@@ -327,10 +327,13 @@ fn normal_and_lognormal_draws_of_positive_parameters_are_accepted_when_they_cann
 fn every_example_validates_and_sweeps_quickly_with_the_columns_of_its_options() {
     // (example, overrides besides samples = 2, uses sim.compare_off, uses [basin])
     let examples: &[(&str, &[&str], bool, bool)] = &[
+        ("containership", &["sim.duration=20.0"], true, false),
         ("controllers", &[], false, false),
         ("digital_controller", &[], false, false),
+        ("gust", &["sim.duration=10.0"], true, false),
         ("irregular_sea", &["sim.duration=20.0"], true, false),
         ("paper", &[], false, false),
+        ("parametric_roll", &["sim.duration=10.0"], true, false),
         ("real_actuator", &[], false, false),
         // settling_dwell = 20 bounds the duration from below.
         ("resonance", &["sim.duration=20.0"], false, false),

@@ -10,4 +10,5 @@ mod oracles;
 mod props;
 mod report;
 mod resume;
+mod ships;
 mod support;
