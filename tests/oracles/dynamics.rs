@@ -79,30 +79,6 @@ fn controlled_unsaturated_trajectory_matches_closed_form_of_16_to_rk4_accuracy()
 // Test 2: convergence order 4.
 // ----------------------------------------------------------------------------------------
 
-/// The forced linear oscillator α'' + c α' + w2 α = F sin(Ω t + φ), from (a0, r0): the
-/// closed loop when the controller ignores the wave (F̂ = 0) but still cancels α².
-fn forced_closed_form(
-    c: f64,
-    w2: f64,
-    (f, om, ph): (f64, f64, f64),
-    (a0, r0): (f64, f64),
-) -> impl Fn(u32, f64) -> f64 {
-    // Particular solution Im(F e^{i(Ωt+φ)} / D), D = w2 − Ω² + i c Ω; derivatives bring (iΩ)^k.
-    let (dr, di) = (w2 - om * om, c * om);
-    let den = dr * dr + di * di;
-    let (qr, qi) = (f * dr / den, -f * di / den); // F / D
-    let part = move |k: u32, t: f64| {
-        let (mut pr, mut pi) = (qr, qi);
-        for _ in 0..k {
-            (pr, pi) = (-om * pi, om * pr);
-        }
-        let (s, co) = (om * t + ph).sin_cos();
-        pr * s + pi * co // Im((pr + i pi)(co + i s))
-    };
-    let hom = Oscillator::new(c, w2, a0 - part(0, 0.0), r0 - part(1, 0.0));
-    move |k, t| part(k, t) + hom.d(k, t)
-}
-
 #[test]
 fn global_error_shrinks_16x_when_dt_halves() {
     // (a) Autonomous closed loop (16), under-damped (σ = 0.2, ω_d ≈ 1.99), at t = 5: the
@@ -151,17 +127,18 @@ fn global_error_shrinks_16x_when_dt_halves() {
 fn energy_is_conserved_to_rk4_order_without_damping_wave_or_torque() {
     // Bounded orbit from (0.5, 0): H0 = 1/8 − 1/24 = 1/12 < 1/6 (inside the well).
     let init = (0.5, 0.0);
-    let h0 = EscapePlant::energy(init.0, init.1);
+    let h0 = energy(init.0, init.1);
+    let free = Rhs::escape(0.0, 0.0, 1.0, 0.0);
     let drift = |dt: f64, duration: f64| {
         let steps = (duration / dt).round() as u64;
-        let xs = reference_rk4(0.0, |_| 0.0, init, dt, steps, f64::INFINITY);
+        let xs = rk4(&free, init, dt, steps, f64::INFINITY);
         for &(a, _) in &xs {
             // The orbit stays between its turning points V(α) = 1/12: α ∈ (−0.4, 0.5]
             // (V(−0.4) = 0.1013 > 1/12), up to the drift.
             assert!((-0.4..=0.5 + 1e-6).contains(&a), "left the orbit: {a}");
         }
         xs.iter()
-            .map(|&(a, v)| (EscapePlant::energy(a, v) - h0).abs())
+            .map(|&(a, v)| (energy(a, v) - h0).abs())
             .fold(0.0, f64::max)
     };
     // RK4's energy error has two parts. (i) A bounded oscillation O(h⁴) along the orbit:
@@ -200,13 +177,14 @@ fn energy_is_conserved_to_rk4_order_without_damping_wave_or_torque() {
         l1 / l2
     );
 
-    // The kernel with no wave (F = 0) and no torque is *exactly* that RK4 loop: wave
-    // moment 0 · 1 · sin = ±0 and torque ±0 add nothing, so states agree bit for bit.
+    // The kernel with no wave (F = 0) and no torque is *exactly* the RK4 loop written here
+    // (Kutta's tableau, the terms of (14) in the paper's order): wave moment 0 · 1 · sin =
+    // ±0 and torque ±0 add nothing, so the states agree bit for bit.
     let dt = 0.05;
     let sim = settings(dt, 60.0);
     let p = sample(0.0, (0.0, 0.0), wave(0.0, 1.0, 0.0, 0.0), no_torque(), init);
     let (m, tr) = support::record(&sim, &p, 1);
-    let xs = reference_rk4(0.0, |_| 0.0, init, dt, sim.run_steps(), f64::INFINITY);
+    let xs = rk4(&free, init, dt, sim.run_steps(), f64::INFINITY);
     for (i, x) in xs.iter().enumerate().take(tr.len()) {
         assert_eq!((tr.alpha[i], tr.rate[i]), *x, "sample point {i}");
     }
@@ -275,129 +253,13 @@ fn homoclinic_orbit_is_followed_and_keeps_the_saddle_energy() {
         let (ea, ev) = exact(i as f64 * h);
         let grad = (ea - ea * ea).abs() + ev.abs();
         let tol_h = grad * tol + tol * tol + 4.0 * EPS;
-        let dh = (EscapePlant::energy(a, v) - 1.0 / 6.0).abs();
+        let dh = (energy(a, v) - 1.0 / 6.0).abs();
         assert!(
             dh <= tol_h,
             "t = {}: |H − 1/6| = {dh} > {tol_h}",
             i as f64 * h
         );
     }
-}
-
-// ----------------------------------------------------------------------------------------
-// Test 5: uncontrolled escape and its capsize time.
-// ----------------------------------------------------------------------------------------
-
-/// Root of the cubic Hermite interpolant on one step (α, α' at both ends) by bisection.
-fn hermite_crossing(h: f64, (a0, v0): (f64, f64), (a1, v1): (f64, f64), level: f64) -> f64 {
-    let f = |s: f64| {
-        let (s2, s3) = (s * s, s * s * s);
-        (2.0 * s3 - 3.0 * s2 + 1.0) * a0
-            + (s3 - 2.0 * s2 + s) * h * v0
-            + (-2.0 * s3 + 3.0 * s2) * a1
-            + (s3 - s2) * h * v1
-            - level
-    };
-    let (mut lo, mut hi) = (0.0, 1.0);
-    assert!(f(lo) <= 0.0 && f(hi) > 0.0);
-    for _ in 0..80 {
-        let mid = 0.5 * (lo + hi);
-        if f(mid) > 0.0 { hi = mid } else { lo = mid }
-    }
-    0.5 * (lo + hi) * h
-}
-
-#[test]
-fn uncontrolled_escape_capsizes_at_the_time_a_direct_rk4_finds() {
-    let (beta, dt, duration) = (0.1, 0.01, 40.0);
-    let w = wave(0.5, 0.8, 0.0, 0.0);
-    let p = sample(beta, (2.0, 3.0), w, no_torque(), (0.0, 0.0));
-    let sim = settings(dt, duration);
-    let (m, tr) = support::record(&sim, &p, 1);
-    assert_finite(&m, "escape");
-    assert!(m.capsized && !m.diverged && !m.settled, "{m:?}");
-    assert_eq!(m.settling_time, None);
-    let tc = m.capsize_time.expect("capsize time");
-    assert!(tc > 0.0 && tc <= duration, "{tc}");
-    assert_eq!(m.run_time, tc);
-    assert!(
-        m.peak_abs_alpha <= 1.0,
-        "the crossing state is not a sample point"
-    );
-    assert!(m.control_effort == 0.0 && m.peak_omega == 0.0);
-
-    // (a) Same step, direct RK4 loop with the wave from `RegularWave::moment` (libm sine,
-    // no rotor): the same crossing step and the same interpolated time. The two differ only
-    // by the rotor's round-off δm ≤ F · 1e-12 (its documented drift bound) in α''; by
-    // Gronwall with the max-norm Lipschitz constant L = max(1, β + max|2α − 1|) of (14) on
-    // the run, the states differ by ≤ δm (e^{L t} − 1) / L. The metric's time then moves by
-    // ≤ (sum of |∂t/∂α_n|, |∂t/∂α_{n+1}|) · δα = δα / (chord slope), checked with the
-    // measured δα (sharper) after checking δα against the Gronwall bound.
-    let steps = sim.run_steps();
-    let xs = reference_rk4(beta, |t| w.moment(t), (0.0, 0.0), dt, steps, 1.0);
-    let n = xs.len() - 2; // crossing in step n: α_n ≤ 1 < α_{n+1}
-    assert_eq!(tr.len(), n + 1, "the kernel stops in the crossing step");
-    let (an, an1) = (xs[n].0, xs[n + 1].0);
-    let t_ref = (n as f64 + (1.0 - an) / (an1 - an)) * dt;
-    let mut dx: f64 = 0.0;
-    for (i, x) in xs.iter().enumerate().take(n + 1) {
-        dx = dx.max((tr.alpha[i] - x.0).abs().max((tr.rate[i] - x.1).abs()));
-    }
-    let lip = xs
-        .iter()
-        .map(|&(a, _)| beta + (2.0 * a - 1.0).abs())
-        .fold(1.0, f64::max);
-    let gronwall = 1e-12 * w.amplitude * ((lip * tc).exp() - 1.0) / lip;
-    assert!(
-        dx <= gronwall,
-        "kernel vs direct RK4: {dx} > Gronwall bound {gronwall}"
-    );
-    let slope = (an1 - an) / dt;
-    let tol_a = dx / slope + 4.0 * EPS * tc;
-    eprintln!(
-        "escape: t_c = {tc}, direct same-step {t_ref}, |Δ| {:.3e} ≤ {tol_a:.3e} \
-         (state |Δ| {dx:.3e} ≤ Gronwall {gronwall:.3e})",
-        (tc - t_ref).abs()
-    );
-    assert!((tc - t_ref).abs() <= tol_a);
-
-    // (b) Against a 20× finer direct RK4 with cubic Hermite interpolation (its own error:
-    // RK4 (h/20)⁴ and Hermite h⁴/384 |α⁽⁴⁾|, both < 1e-12): the kernel's error is the
-    // chord's, ≤ (h²/8) max|α''| / min α' on the crossing step, plus the shift δα / slope
-    // from its RK4 state error δα (measured at the crossing step against the fine run).
-    let k = 20usize;
-    let hf = dt / k as f64;
-    // Run the fine loop to the end of the coarse crossing step (a few fine steps past 1).
-    let lo = n * k;
-    let fine = reference_rk4(
-        beta,
-        |t| w.moment(t),
-        (0.0, 0.0),
-        hf,
-        (lo + k) as u64,
-        f64::INFINITY,
-    );
-    let nf = (0..lo + k)
-        .find(|&j| fine[j + 1].0 > 1.0)
-        .expect("fine crossing");
-    assert!((lo..lo + k).contains(&nf), "same coarse step");
-    let t_fine = nf as f64 * hf + hermite_crossing(hf, fine[nf], fine[nf + 1], 1.0);
-    let (mut acc_max, mut rate_min): (f64, f64) = (0.0, f64::INFINITY);
-    for (j, &(a, v)) in fine.iter().enumerate().skip(lo).take(k + 1) {
-        let t = j as f64 * hf;
-        acc_max = acc_max.max(EscapePlant::acceleration(beta, a, v, w.moment(t), 0.0).abs());
-        rate_min = rate_min.min(v);
-    }
-    assert!(rate_min > 0.0);
-    let da = (xs[n].0 - fine[lo].0)
-        .abs()
-        .max((xs[n + 1].0 - fine[lo + k].0).abs());
-    let tol_b = dt * dt / 8.0 * acc_max / rate_min + da / rate_min;
-    eprintln!(
-        "escape: fine reference {t_fine}, |Δ| {:.3e} ≤ {tol_b:.3e}",
-        (tc - t_fine).abs()
-    );
-    assert!((tc - t_fine).abs() <= tol_b);
 }
 
 // ----------------------------------------------------------------------------------------

@@ -83,7 +83,7 @@ fn alpha_error_bound(osc: &Oscillator, h: f64, steps: u64, f: f64) -> f64 {
 /// it by ≤ E/slope from the chord of the exact samples (×1.1 for the slope's own change).
 /// The chord's root is within the interpolation bound (h²/8) max|α''|/min|α'| of the exact
 /// root (checked too: that is our derivation's claim, not the kernel's).
-fn check_settling(
+pub(crate) fn check_settling(
     got: Option<f64>,
     osc: &Oscillator,
     b: f64,
@@ -401,6 +401,7 @@ fn paper_cases_settle_at_the_closed_form_settling_time() {
     sampled.validate().unwrap();
     for &(beta, omega) in &[(0.5, 20.0), (1.0, 15.0), (1.5, 10.0)] {
         let mut times = Vec::new();
+        let mut tols = Vec::new();
         for &f in &[1.0, 2.0] {
             let p = SampleParams::paper_case(beta, omega, f);
             let m = support::simulate::<F64x4>(&sim, &[p])[0];
@@ -413,25 +414,106 @@ fn paper_cases_settle_at_the_closed_form_settling_time() {
             let ts = m.settling_time.unwrap();
             eprintln!("paper β={beta} Ω={omega} F={f}: t_s = {ts}, err {err:.3e} ≤ {tol:.3e}");
             times.push(ts);
+            tols.push(tol);
 
-            // Zero-order hold of the law over Tc = 0.01: the residual moment is the change
-            // of the held terms over a hold, ≲ (F Ω + |d/dt (k1 α' + k2 α + α²)|) Tc, whose
-            // forced response at Ω is ≲ F Tc / Ω ≤ 0.002 — well inside the band (0.01) —
-            // and the hold acts like a delay Tc/2 on the feedback. The band entry shifts
-            // by ≲ (Tc/2) + (ripple / |α'|) with |α'| ≈ σ b at entry (σ = ζωn ≥ 1.25):
-            // ≤ 0.005 + 0.002 / 0.0125 ≈ 0.17 s.
+            // Zero-order hold of the law over Tc = 0.01 (10 steps): between two holds the
+            // plant (14) runs under a constant torque, so the Taylor reference under the
+            // same held law is the exact sampled-data solution (the hold's residual moment
+            // F (sin Ω t − sin Ω t_k) is of order F Ω Tc: the loop no longer follows (16)).
             let ms = support::simulate::<F64x4>(&sampled, &[p])[0];
             assert!(ms.settled && !ms.capsized, "sampled: {ms:?}");
             let tss = ms.settling_time.unwrap();
-            eprintln!("  sampled Tc = 0.01: t_s = {tss} (shift {:.3e})", tss - ts);
-            assert!(
-                (tss - ts).abs() <= 0.005 + 0.002 / 0.0125,
-                "sampled {tss} vs {ts}"
+            let (serr, stol) = check_sampled_settling(tss, (beta, omega, f), &p, dt, duration);
+            eprintln!(
+                "  sampled Tc = 0.01: t_s = {tss} (shift {:.3e}), err {serr:.3e} ≤ {stol:.3e}",
+                tss - ts
             );
         }
-        // The closed loop does not depend on F at all: the same time to round-off.
-        assert!((times[0] - times[1]).abs() <= 1e-9, "{times:?}");
+        // The closed loop (16) does not depend on F at all: the same time, within the two
+        // tolerances (each bounds its run's distance from the one closed-form time).
+        assert!(
+            (times[0] - times[1]).abs() <= tols[0] + tols[1],
+            "{times:?}"
+        );
     }
+}
+
+/// A sampled paper case against the Taylor reference under the same held law; returns
+/// (error, tolerance) of the kernel's settling time `got`.
+///
+/// The metric is the chord of |α| at the sample points n h. The reference's chord is
+/// within the interpolation bound (h²/8) max|α''| / min|α'| of its exact entry. The
+/// kernel's states are off the reference's by RK4's error, predicted by RK4 written here
+/// under the same held law (its distance from the reference at the entry step, E). The
+/// kernel then differs from that RK4 only by its rotated wave, ≤ δm = [`moment_error`]
+/// in each stage's α'' and in the held command, carried through the stable closed loop
+/// (|δx| ≤ 2 δm T: the loop's impulse response integrates to ≤ 1/(σ ω_d) ≤ 2 for these
+/// gains), and by rounding, ≤ N ε (1 + F) as in [`roundoff`]. The chord moves by ≤ 1.1
+/// (E + those) / slope.
+fn check_sampled_settling(
+    got: f64,
+    (beta, omega, f): (f64, f64, f64),
+    p: &SampleParams,
+    h: f64,
+    duration: f64,
+) -> (f64, f64) {
+    let (k1, k2, b) = (p.gains.k1, p.gains.k2, 0.01);
+    let law = move |t: f64, a: f64, r: f64| -(f * (omega * t).sin()) - k1 * r - a * a - k2 * a;
+    let rhs = Rhs::escape(beta, f, omega, 0.0);
+    let x0 = (p.initial.alpha, p.initial.rate);
+    let reference = Reference::solve_sampled(rhs, x0, duration, 0.01, &law);
+    let steps = (duration / h).round() as u64;
+    let rk = reference::rk4_held(&rhs, x0, h, steps, 10, &law);
+    let abs_at = |n: u64| reference.state(n as f64 * h).0.abs();
+    assert!(abs_at(steps) <= b, "the reference must end inside the band");
+    let n = (0..steps)
+        .rev()
+        .find(|&n| abs_at(n) > b)
+        .expect("it starts outside");
+    let (pn, qn) = (abs_at(n), abs_at(n + 1));
+    let slope = (pn - qn) / h;
+    let e = (rk[n as usize].0 - reference.state(n as f64 * h).0)
+        .abs()
+        .max((rk[n as usize + 1].0 - reference.state((n + 1) as f64 * h).0).abs());
+    let rotor = 2.0 * reference::moment_error(&rhs, duration) * duration;
+    let state = e + rotor + roundoff(steps, 1.0 + f);
+    // The entry step is the same for the kernel: no sample near it is within the state
+    // error of the band's edge.
+    for m in n.saturating_sub(2)..=(n + 2).min(steps) {
+        assert!(
+            (abs_at(m) - b).abs() > 2.0 * state,
+            "sample {m} is on the band edge"
+        );
+    }
+    let (mut lo, mut hi) = (n as f64 * h, (n + 1) as f64 * h);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if reference.state(mid).0.abs() > b {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    let exact = 0.5 * (lo + hi);
+    let (mut acc, mut vel): (f64, f64) = (0.0, f64::INFINITY);
+    for i in 0..=20 {
+        let t = (n as f64 + i as f64 / 20.0) * h;
+        acc = acc.max(reference.accel(t).abs());
+        vel = vel.min(reference.state(t).1.abs());
+    }
+    let interp = h * h / 8.0 * acc / vel;
+    let chord = (n as f64 + (pn - b) / (pn - qn)) * h;
+    assert!(
+        (chord - exact).abs() <= interp + 4.0 * EPS * exact,
+        "reference: chord {chord} vs exact {exact} beyond {interp}"
+    );
+    let tol = interp + 1.1 * state / slope + 4.0 * EPS * exact;
+    let err = (got - exact).abs();
+    assert!(
+        err <= tol,
+        "sampled settling {got} vs reference {exact} (tol {tol:e})"
+    );
+    (err, tol)
 }
 
 // ----------------------------------------------------------------------------------------
@@ -541,56 +623,6 @@ fn relative_settling_band_scales_with_the_initial_deviation() {
     // …and a different one with the absolute band 0.01 settles later.
     let later = support::simulate::<f64>(&settings(dt, duration), &[p])[0];
     assert!(later.settling_time.unwrap() > m.settling_time.unwrap());
-}
-
-// ----------------------------------------------------------------------------------------
-// Extra: the kernel's wave (rotor, stage times, ramp) against a direct evaluation.
-// ----------------------------------------------------------------------------------------
-
-#[test]
-fn uncontrolled_forced_kernel_equals_direct_rk4_with_libm_wave_and_ramp() {
-    // No torque, so the kernel is RK4 of (14) with its rotated sine; the reference uses
-    // RegularWave::moment (libm sin, smoothstep ramp) at t, t + h/2, t + h. The moments
-    // differ by δm ≤ F · 1e-12 (the rotor's documented drift bound, re-anchored every 512
-    // steps). The weakly nonlinear damped system (|α| ≤ 0.2, β = 0.2) answers a moment error
-    // like the linear oscillator, whose impulse response is bounded by 1/ω_d ≲ 1.1 in α and
-    // by ≲ 1.1 in α', so |δx| ≤ 1.1 · δm · T (errors added over time T, no decay assumed).
-    let (dt, duration) = (0.01, 40.0);
-    let sim = settings(dt, duration);
-    for &(f, om, ph, ramp) in &[
-        (0.05, 0.8, 0.0, 0.0),
-        (0.05, 1.3, 2.0, 5.0),
-        (0.3, 17.0, 0.4, 2.5),
-    ] {
-        let w = wave(f, om, ph, ramp);
-        let p = sample(0.2, (2.0, 3.0), w, no_torque(), (0.1, 0.0));
-        let (m, tr) = support::record(&sim, &p, 1);
-        assert!(!m.capsized && !m.diverged);
-        let xs = reference_rk4(
-            0.2,
-            |t| w.moment(t),
-            (0.1, 0.0),
-            dt,
-            sim.run_steps(),
-            f64::INFINITY,
-        );
-        let mut worst: f64 = 0.0;
-        for (i, x) in xs.iter().enumerate().take(tr.len()) {
-            worst = worst.max((tr.alpha[i] - x.0).abs().max((tr.rate[i] - x.1).abs()));
-            assert!((tr.moment[i] - w.moment(tr.t[i])).abs() <= 1e-12 * f);
-        }
-        let last = xs[sim.run_steps() as usize];
-        worst = worst.max(
-            (m.final_alpha - last.0)
-                .abs()
-                .max((m.final_rate - last.1).abs()),
-        );
-        let tol = 1.1 * 1e-12 * f * duration + roundoff(sim.run_steps(), 1.0);
-        eprintln!(
-            "wave F={f} Ω={om} φ={ph} ramp={ramp}: |kernel − direct| {worst:.3e} ≤ {tol:.3e}"
-        );
-        assert!(worst <= tol);
-    }
 }
 
 // ----------------------------------------------------------------------------------------

@@ -1,13 +1,14 @@
-//! Validation of `rollcore` against independent oracles: closed forms, invariants, hand-run RK4.
+//! Validation of `rollcore` against independent oracles: closed forms, invariants, a Taylor-series reference.
 
 // Every tolerance is derived in a comment from the error of the method (RK4's truncation
 // error, linear interpolation's error, IEEE rounding), never tuned to make a test pass.
 // Notation: h = dt, N = number of steps, ε = f64::EPSILON = 2⁻⁵², u_r = ε/2.
 
 use crate::support;
+use reference::{Reference, Rhs, rk4};
 use rollcore::{
     ControlMode, EscapePlant, F64x4, Gains, InitialState, RegularWave, SampleMetrics, SampleParams,
-    SettlingBand, SimSettings, State, UnbalancedMassActuator, rk4_step, saturate,
+    SettlingBand, SimSettings, UnbalancedMassActuator, saturate,
 };
 
 const EPS: f64 = f64::EPSILON;
@@ -72,6 +73,11 @@ fn roundoff(n: u64, scale: f64) -> f64 {
     n as f64 * EPS * scale
 }
 
+/// H = α'²/2 + α²/2 − α³/3, conserved by (14) when β = F = u = 0; the saddle has H = 1/6.
+fn energy(alpha: f64, rate: f64) -> f64 {
+    rate * rate / 2.0 + alpha * alpha / 2.0 - alpha * alpha * alpha / 3.0
+}
+
 fn assert_finite(m: &SampleMetrics, what: &str) {
     let fields = [
         ("peak_abs_alpha", m.peak_abs_alpha),
@@ -95,7 +101,7 @@ fn assert_finite(m: &SampleMetrics, what: &str) {
 // ----------------------------------------------------------------------------------------
 
 #[derive(Debug, Clone, Copy)]
-enum Oscillator {
+pub(crate) enum Oscillator {
     /// α = Re(C e^{st}), s = −σ + iω_d, C = cr + i ci.
     Under {
         sigma: f64,
@@ -146,7 +152,7 @@ impl Oscillator {
     }
 
     /// Closed loop (16) of a sample: c = β + k1, w2 = 1 + k2, from its initial state.
-    fn of(p: &SampleParams) -> Self {
+    pub(crate) fn of(p: &SampleParams) -> Self {
         Self::new(
             p.plant.beta + p.gains.k1,
             1.0 + p.gains.k2,
@@ -190,6 +196,30 @@ impl Oscillator {
     }
 }
 
+/// The forced linear oscillator α'' + c α' + w2 α = F sin(Ω t + φ), from (a0, r0): the
+/// closed loop when the controller ignores the wave (F̂ = 0) but still cancels α².
+fn forced_closed_form(
+    c: f64,
+    w2: f64,
+    (f, om, ph): (f64, f64, f64),
+    (a0, r0): (f64, f64),
+) -> impl Fn(u32, f64) -> f64 {
+    // Particular solution Im(F e^{i(Ωt+φ)} / D), D = w2 − Ω² + i c Ω; derivatives bring (iΩ)^k.
+    let (dr, di) = (w2 - om * om, c * om);
+    let den = dr * dr + di * di;
+    let (qr, qi) = (f * dr / den, -f * di / den); // F / D
+    let part = move |k: u32, t: f64| {
+        let (mut pr, mut pi) = (qr, qi);
+        for _ in 0..k {
+            (pr, pi) = (-om * pi, om * pr);
+        }
+        let (s, co) = (om * t + ph).sin_cos();
+        pr * s + pi * co // Im((pr + i pi)(co + i s))
+    };
+    let hom = Oscillator::new(c, w2, a0 - part(0, 0.0), r0 - part(1, 0.0));
+    move |k, t| part(k, t) + hom.d(k, t)
+}
+
 #[test]
 fn closed_form_oracle_satisfies_its_ode_and_initial_state() {
     // Self-check of the oracle before it judges the kernel: residual of (16) and of its
@@ -212,38 +242,9 @@ fn closed_form_oracle_satisfies_its_ode_and_initial_state() {
     }
 }
 
-/// Plain RK4 of (14) with a given moment m(t) and no torque, from (a0, r0); every state.
-fn reference_rk4(
-    beta: f64,
-    moment: impl Fn(f64) -> f64,
-    (a0, r0): (f64, f64),
-    dt: f64,
-    steps: u64,
-    stop_above: f64,
-) -> Vec<(f64, f64)> {
-    let mut x = State::<f64>::new(a0, r0);
-    let mut out = vec![(a0, r0)];
-    for n in 0..steps {
-        let t = n as f64 * dt;
-        let m = [
-            moment(t),
-            moment(t + 0.5 * dt),
-            moment(t + 0.5 * dt),
-            moment(t + dt),
-        ];
-        x = rk4_step(&x, dt, &mut |stage: usize, y: &State<f64>| {
-            State::new(
-                y[1],
-                EscapePlant::acceleration(beta, y[0], y[1], m[stage], 0.0),
-            )
-        });
-        out.push((x[0], x[1]));
-        if x[0] > stop_above {
-            break;
-        }
-    }
-    out
-}
-
 mod dynamics;
 mod metrics;
+pub(crate) use metrics::check_settling;
+mod reference;
+mod regimes;
+mod summaries;
