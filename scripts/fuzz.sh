@@ -13,7 +13,7 @@
 #
 # FUZZ_INSTALL=1 installs cargo-fuzz (cargo install) first when nightly is there without it
 # (about 2 minutes). Either way the last lines say which ran, for how long, on how many
-# inputs.
+# inputs. The fallback fails when its test did not run (0 tests selected) or fed nothing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -47,9 +47,24 @@ else
     why="no nightly cargo with cargo-fuzz"
   fi
   echo "fuzz.sh: $why; running the stable proptest fallback for ${FUZZ_SECONDS} s" >&2
-  # --workspace, as scripts/test.sh: the same feature set, so nothing is rebuilt (only the
-  # integration tests hold the fallback; the other test binaries run none).
+  # --workspace, as scripts/test.sh: the same feature set, so nothing is rebuilt; --test
+  # tests: only the integration tests hold the fallback. A renamed or filtered-out test
+  # would run nothing and pass, so the output must show exactly this test passing, and
+  # the inputs it fed the harness.
+  test_name=props::fuzz::fuzz_fallback_mutated_study_files_never_panic
+  log="$(mktemp)"
+  trap 'rm -f "$log"' EXIT
   ROLLSTAB_FUZZ_SECONDS="$FUZZ_SECONDS" PROPTEST_CASES="${PROPTEST_CASES:-2000}" \
-    cargo test --workspace --locked -- props::fuzz::fuzz_fallback_mutated_study_files_never_panic \
-    --exact --nocapture
+    cargo test --workspace --locked --test tests -- "$test_name" --exact --nocapture 2>&1 \
+    | tee "$log"
+  if ! grep -q "^running 1 test$" "$log" || ! grep -q "^test result: ok\. 1 passed" "$log"; then
+    echo "fuzz.sh: the fallback test $test_name did not run and pass" >&2
+    exit 1
+  fi
+  inputs="$(sed -n 's/^fuzz fallback: \([0-9]*\) inputs.*/\1/p' "$log" | tail -1)"
+  if [ -z "$inputs" ] || [ "$inputs" -eq 0 ]; then
+    echo "fuzz.sh: the fallback fed no input to the harness" >&2
+    exit 1
+  fi
+  echo "fuzz.sh: the proptest fallback ran $inputs inputs without a panic" >&2
 fi

@@ -34,4 +34,6 @@ repo="$PWD"
   --mypy-config-file "$repo/crates/rollpy/pyproject.toml" \
   --allowlist "$repo/crates/rollpy/stubtest-allowlist.txt")
 
-ROLLCLI="$PWD/target/release/rollcli" .venv/bin/python -m pytest -q tests/python
+# -rs lists every skipped test with its reason (tests/python/conftest.py fails a skip
+# under CI unless the test says why it cannot run there).
+ROLLCLI="$PWD/target/release/rollcli" .venv/bin/python -m pytest -q -rs tests/python

@@ -479,7 +479,7 @@ fn the_detailed_kernel_gives_the_same_bits_on_every_isa_batch_and_replay() {
         .collect();
     let reference = support::simulate_on(Isa::Scalar, s.sim(), &params);
     assert!(reference.iter().any(|m| m.capsized) && reference.iter().any(|m| !m.capsized));
-    for isa in Isa::ALL.into_iter().filter(|i| i.is_available()) {
+    for isa in support::available_isas("beyond: every option at once") {
         assert_eq!(
             support::simulate_on(isa, s.sim(), &params),
             reference,

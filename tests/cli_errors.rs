@@ -29,8 +29,9 @@ fn corpus_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/bad_configs")
 }
 
-/// Fewer regular corpus files than this means the corpus was lost, not that all is well.
-const MIN_CORPUS_FILES: usize = 40;
+/// The corpus has exactly this many files (the README states the number): a file lost, or
+/// one added without its count, fails the test instead of silently changing what is tested.
+const CORPUS_FILES: usize = 164;
 
 /// What a corpus file declares about itself.
 #[derive(Debug, Default)]
@@ -299,11 +300,19 @@ fn indent(s: &str) -> String {
 fn every_bad_study_file_is_refused_by_sweep_and_validate_with_its_message_and_nothing_written() {
     let cases = corpus();
     let regular: Vec<&Case> = cases.iter().collect();
-    assert!(
-        regular.len() >= MIN_CORPUS_FILES,
-        "only {} corpus files in {}",
+    assert_eq!(
+        regular.len(),
+        CORPUS_FILES,
+        "{} corpus files in {}: update CORPUS_FILES and the README's count with the corpus",
         regular.len(),
         corpus_dir().display()
+    );
+    let readme = std::fs::read_to_string(corpus_dir().join("../../README.md")).expect("README");
+    assert!(
+        readme.contains(&format!(
+            "Bad study files, {CORPUS_FILES} of them under `tests/bad_configs/`"
+        )),
+        "the README must state the corpus's size, {CORPUS_FILES}"
     );
     let failures: Vec<String> = regular
         .iter()

@@ -269,7 +269,10 @@ impl Tmpfs {
     fn mount(dir: &Path, opts: &str) -> Option<Self> {
         let uid = Command::new("id").arg("-u").output().ok()?;
         if String::from_utf8_lossy(&uid.stdout).trim() != "0" {
-            eprintln!("not root: the full-disk and read-only-disk checks need to mount a tmpfs");
+            crate::support::skip(
+                "the full-disk and read-only-disk checks",
+                "not root: they mount a tmpfs",
+            );
             return None;
         }
         std::fs::create_dir_all(dir).expect("mount point");

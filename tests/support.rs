@@ -1,12 +1,92 @@
 //! What the test modules share: running the `rollcli` binary, reading its tables, the
 //! small study most CLI tests use, and running studies and samples in-process.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use rollcore::{
     CellResult, Isa, Kernel, SampleMetrics, SampleParams, SimSettings, Study, Trajectory, run_cells,
 };
+
+/// The test binary's allocator: the system's, counting the bytes each thread asks for, so
+/// that a test can show that some work was never done without reading a clock.
+struct CountingAlloc;
+
+thread_local! {
+    static ALLOCATED: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+fn count(bytes: usize) {
+    // try_with: no count while a thread is torn down.
+    let _ = ALLOCATED.try_with(|c| c.set(c.get() + bytes as u64));
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; counting touches
+// only a thread-local Cell that needs no allocation.
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        count(layout.size());
+        // SAFETY: the caller's contract for `alloc` is passed on unchanged.
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: std::alloc::Layout) -> *mut u8 {
+        count(layout.size());
+        // SAFETY: as above.
+        unsafe { std::alloc::System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, new_size: usize) -> *mut u8 {
+        count(new_size.saturating_sub(layout.size()));
+        // SAFETY: as above.
+        unsafe { std::alloc::System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        // SAFETY: as above.
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: CountingAlloc = CountingAlloc;
+
+/// Bytes allocated so far by the calling thread (growth of reallocations included).
+pub fn allocated_by_this_thread() -> u64 {
+    ALLOCATED.with(|c| c.get())
+}
+
+/// Prints a line that every run shows: written to the process's stderr directly, past the
+/// test harness's capture (which holds only `print!` and `eprint!` output).
+pub fn notice(msg: &str) {
+    let _ = writeln!(std::io::stderr(), "note: {msg}");
+}
+
+/// Whether the tests run under CI (the environment variable `CI` is set and not empty).
+pub fn under_ci() -> bool {
+    std::env::var_os("CI").is_some_and(|v| !v.is_empty())
+}
+
+/// A check of `test` that cannot run here, for the reason `why`: printed as skipped, and
+/// under CI a failure, because there every test must run.
+pub fn skip(test: &str, why: &str) {
+    assert!(
+        !under_ci(),
+        "{test} cannot run here ({why}), but under CI every test must run"
+    );
+    notice(&format!("SKIPPED {test}: {why}"));
+}
+
+/// The instruction sets this CPU runs. The others are printed as skipped by `test`: no
+/// machine has every one, so this is no failure under CI.
+pub fn available_isas(test: &str) -> Vec<Isa> {
+    let (have, lacking): (Vec<Isa>, Vec<Isa>) =
+        Isa::ALL.into_iter().partition(|i| i.is_available());
+    if !lacking.is_empty() {
+        notice(&format!(
+            "{test}: skipped the instruction sets {lacking:?}, which this CPU lacks"
+        ));
+    }
+    have
+}
 
 /// Runs `rollcli` with `args` in `dir`.
 pub fn rollcli(dir: &Path, args: &[&str]) -> Output {

@@ -170,8 +170,12 @@ fn batch_strategy() -> impl Strategy<Value = (SimSettings, Vec<SampleParams>)> {
     })
 }
 
+/// The instruction sets this CPU runs (those it lacks are printed once, as skipped).
 fn available_isas() -> impl Iterator<Item = Isa> {
-    Isa::ALL.into_iter().filter(|i| i.is_available())
+    static ISAS: OnceLock<Vec<Isa>> = OnceLock::new();
+    ISAS.get_or_init(|| support::available_isas("props: every path"))
+        .clone()
+        .into_iter()
 }
 
 /// Runs the batch on the scalar path, checks every sample and every other path.
