@@ -155,7 +155,7 @@ fn extreme_huge_torque_is_refused_beyond_the_bound_and_finite_at_it() {
     let mut at_bound = p;
     at_bound.actuator.omega_max = (rollcore::MAX_TORQUE / 90.0).sqrt() * (1.0 - 1e-15);
     assert!(at_bound.validate(false).is_ok());
-    for isa in Isa::ALL.into_iter().filter(|i| i.is_available()) {
+    for isa in support::available_isas("extremes: the largest torque bound") {
         let m = support::simulate_on(isa, &sim, &[at_bound])[0];
         assert!(
             m.control_effort.is_finite() && m.peak_omega.is_finite(),
@@ -202,12 +202,23 @@ fn extreme_ten_million_steps_in_one_sample() {
     eprintln!("10^7 steps, one sample, scalar: {took:.2?}");
     assert_eq!(sim.run_steps(), 10_000_000);
     check_sample_metrics(&sim, sim.run_steps() as f64 * sim.dt, &p, &m);
-    // β = 1, k = (2, 3): the closed form of (16) settles in 1.63 time units.
-    assert!(
-        m.settled && (m.settling_time.unwrap_or(0.0) - 1.63).abs() < 0.01,
-        "{m:?}"
+    // β = 1, k = (2, 3): the closed loop (16) settles at its closed form's last entry into
+    // the band (1.63 time units), within the derived bound: rounding over 10^7 steps,
+    // N ε (1 + F) ≈ 4e-9 in α, over the entry slope ≈ 0.015, and interpolation h²/8.
+    let osc = crate::oracles::Oscillator::of(&p);
+    let (err, tol) = crate::oracles::check_settling(
+        m.settling_time,
+        &osc,
+        0.01,
+        sim.dt,
+        sim.run_steps(),
+        p.wave.amplitude,
     );
-    assert!(took < Duration::from_secs(20), "{took:?}");
+    eprintln!("settling {:?}: err {err:.3e} ≤ {tol:.3e}", m.settling_time);
+    // A step loop that did more than constant work per step would show here: the run
+    // takes about 0.3 s in the test profile (3e7 steps/s, scalar), so 60 s is a margin of
+    // two hundred, wide enough for a loaded shared machine.
+    assert!(took < Duration::from_secs(60), "{took:?}");
 }
 
 /// The study of `tests/bad_configs/dt_zero.toml` made valid, with `edits` applied.
@@ -251,7 +262,15 @@ fn extreme_a_single_sample() {
                 [t; 5]
             );
             assert_eq!((s.capsize_ci_low, s.capsize_probability), (0.0, 0.0));
-            assert!(s.capsize_ci_high > 0.7 && s.capsize_ci_high < 0.8, "{s:?}"); // z²/(1+z²)
+            // Wilson with n = 1, none capsized: the upper bound is z²/(1 + z²) exactly,
+            // z = Φ⁻¹(0.975) = 1.959963984540054 (tables): 0.7934...; a few roundings
+            // of a value below 1 apart.
+            let z: f64 = 1.959963984540054;
+            let upper = z * z / (1.0 + z * z);
+            assert!(
+                (s.capsize_ci_high - upper).abs() <= 8.0 * f64::EPSILON,
+                "{s:?} vs {upper}"
+            );
             assert_eq!(
                 (s.peak_omega_p99, s.peak_omega_max),
                 (m.peak_omega, m.peak_omega)
@@ -407,11 +426,17 @@ fn extreme_a_huge_grid_is_refused_without_building_it() {
         text = text.replacen(from.as_str(), to, 1);
     }
     let spec: StudySpec = toml::from_str(&text).expect("toml");
-    let start = Instant::now();
+    // Counted, not timed: one axis of 10^7 values alone is 80 MB, and the bug built all
+    // ten (863 MB). Refusing from the axis lengths allocates only the message and the
+    // spec's own small tables: far below one axis.
+    let before = support::allocated_by_this_thread();
     let e = Study::new(spec).expect_err("10^70 cells");
-    let took = start.elapsed();
+    let allocated = support::allocated_by_this_thread() - before;
     assert!(e.to_string().contains("at most 1e12 samples in all"), "{e}");
-    assert!(took < Duration::from_millis(100), "refused after {took:?}");
+    assert!(
+        allocated < 8_000_000,
+        "refused after allocating {allocated} bytes: an axis was built"
+    );
 }
 
 /// Bug (minor): a grid's last value is computed as from + (to − from) · 1, which can round

@@ -12,7 +12,6 @@ values are exercised. `run_batch` is checked against the sweep on the same draws
 from __future__ import annotations
 
 import json
-import time
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -367,21 +366,117 @@ def test_examples_are_valid_studies() -> None:
         assert v["cells"] >= 1, path
 
 
-def test_the_gil_is_released_during_a_sweep_and_a_batch() -> None:
+class _Stop(Exception):
+    """Raised by a progress callback to end a call once the test has seen enough."""
+
+
+# A sweep that runs far longer than the test waits (12 cells x 10^5 samples x 4000
+# steps, 4.8e9 sample-steps: over 10 s on 2 cores): the calls below end when the test
+# says so, after about half a second.
+_LONG_STUDY = dict(STUDY_DICT, samples=100_000)
+# At most this many progress ticks (one per 0.1 s of a call) before a probe gives up.
+_MAX_TICKS = 100
+
+
+def _alternations(seq: list[str]) -> int:
+    return sum(1 for a, b in zip(seq, seq[1:]) if a != b)
+
+
+def test_the_gil_is_released_during_a_sweep() -> None:
+    """Two sweeps in two threads run at the same time: their progress ticks interleave.
+
+    Each call reports progress from inside, every 0.1 s. A call that held the GIL for its
+    whole length would keep the other thread out of Python, so the other call could not
+    even start until it returned: the ticks would come as A..A B..B, one alternation. With
+    the GIL released they alternate; at four alternations both calls are stopped (a
+    callback's exception cancels its sweep). No clock is read: only the order of events.
+    """
     import threading
 
-    study = dict(STUDY_DICT, samples=600)  # a few tenths of a second
-    kwargs = dict(dt=0.01, duration=200.0, beta=0.1, amplitude=0.1, omega=np.linspace(0.5, 1.5, 2000),
-                  k1=2.0, k2=3.0, mass=15.0, arm=3.0, eccentricity=1.0, omega_max=50.0, torque_scale=1e6)
-    for work in (lambda: rollpy.sweep(study, samples=False), lambda: rollpy.run_batch(**kwargs)):
-        t = threading.Thread(target=work)
-        ticks = 0
+    order: list[str] = []
+    ticks = {"a": 0, "b": 0}
+    errors: list[BaseException] = []
+
+    def run(name: str) -> None:
+        def progress(done: float, total: float) -> None:
+            order.append(name)
+            ticks[name] += 1
+            if _alternations(order) >= 4 or ticks[name] >= _MAX_TICKS:
+                raise _Stop
+
+        try:
+            rollpy.sweep(_LONG_STUDY, samples=False, progress=progress)
+            errors.append(AssertionError(f"sweep {name} finished before the test stopped it"))
+        except _Stop:
+            pass
+        except BaseException as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=run, args=(n,)) for n in ("a", "b")]
+    for t in threads:
         t.start()
-        started = time.monotonic()
-        while t.is_alive():
-            ticks += 1
-            time.sleep(0.001)
-        elapsed = time.monotonic() - started
+    for t in threads:
         t.join()
-        # With the GIL held for the whole call, this thread would tick about once.
-        assert elapsed > 0.05 and ticks > 0.2 * elapsed / 0.001, (ticks, elapsed)
+    assert not errors, errors
+    assert _alternations(order) >= 4, f"the two sweeps did not run at once: {''.join(order)}"
+
+
+def test_the_gil_is_released_during_a_batch() -> None:
+    """While the main thread is inside run_batch, another thread's sweep keeps ticking.
+
+    The helper thread's progress callback needs the GIL; it counts the ticks that come
+    while the main thread is inside run_batch (a flag set just before the call). Holding
+    the GIL for the call would allow at most a tick or two (those that slip in between
+    setting the flag and entering the call). Five ticks inside show the GIL free; the
+    helper then interrupts the batch with SIGINT (run_batch raises the handler's
+    exception) and stops its own sweep. The batch would take about 20 s; the test stops
+    it after about 0.5 s.
+    """
+    import os
+    import signal
+    import threading
+
+    class Interrupted(Exception):
+        pass
+
+    state = {"inside": False, "seen": 0}
+    errors: list[BaseException] = []
+
+    def helper() -> None:
+        def progress(done: float, total: float) -> None:
+            if state["inside"]:
+                state["seen"] += 1
+                if state["seen"] >= 5:
+                    os.kill(os.getpid(), signal.SIGINT)
+                    raise _Stop
+            if not state["inside"] and state["seen"] > 0:
+                raise _Stop  # run_batch returned: nothing more to see
+
+        try:
+            rollpy.sweep(_LONG_STUDY, samples=False, progress=progress, threads=1)
+        except _Stop:
+            pass
+        except BaseException as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    def interrupted(signum: int, frame: Any) -> None:
+        raise Interrupted
+
+    kwargs = dict(dt=0.01, duration=2000.0, beta=0.1, amplitude=0.1, omega=np.linspace(0.5, 1.5, 20000),
+                  k1=2.0, k2=3.0, mass=15.0, arm=3.0, eccentricity=1.0, omega_max=50.0, torque_scale=1e6)
+    previous = signal.signal(signal.SIGINT, interrupted)
+    t = threading.Thread(target=helper)
+    try:
+        t.start()
+        state["inside"] = True
+        try:
+            rollpy.run_batch(**kwargs)
+            finished = True
+        except Interrupted:
+            finished = False
+        state["inside"] = False
+        t.join()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert not errors, errors
+    assert state["seen"] >= 5 and not finished, f"{state['seen']} ticks of the other thread while run_batch ran"

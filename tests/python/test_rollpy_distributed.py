@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import os
 import signal
-import threading
-import time
 from typing import Any, Iterator
 
 import numpy as np
@@ -65,25 +63,48 @@ def test_samples_false_and_a_toml_file(client: Any, tmp_path: Any) -> None:
     assert_same_result(remote, local)
 
 
-def test_a_killed_worker_costs_only_its_shard(client: Any) -> None:
-    study = dict(STUDY_DICT, samples=4000)  # about 1.5 s of work on 2 workers
+def test_a_killed_worker_costs_only_its_shard(client: Any, tmp_path: Any) -> None:
+    # Defined here, so that Dask pickles the class by value for the worker processes
+    # (this test module is not importable there).
+    class KillAtFirstShard(distributed.WorkerPlugin):
+        """Kills its worker, if it is the victim, the moment it starts executing a shard.
+
+        The kill is an event of the run itself (the transition of a shard to "executing" on
+        the victim), not a time: the victim dies with exactly one shard in flight and none
+        finished. Before dying it writes that shard's key to `note`. A restarted worker has
+        another pid and is left alone.
+        """
+
+        def __init__(self, victim: int, note: str) -> None:
+            self.victim = victim
+            self.note = note
+
+        def transition(self, key: Any, start: str, finish: str, **kwargs: Any) -> None:
+            if finish == "executing" and os.getpid() == self.victim and "_run_shard" in str(key):
+                with open(self.note, "w") as f:
+                    f.write(str(key))
+                os.kill(os.getpid(), signal.SIGKILL)
+
+    study = dict(STUDY_DICT, samples=400)
     local = rollpy.sweep(study)
     pids = client.run(os.getpid)
     victim = sorted(pids.values())[0]
-    killed = threading.Event()
-
-    def kill_soon() -> None:
-        time.sleep(0.5)
-        os.kill(victim, signal.SIGKILL)
-        killed.set()
-
-    t = threading.Thread(target=kill_soon)
-    t.start()
-    remote = rollpy.distributed.sweep(study, client, shards=12)
-    t.join()
-    assert killed.is_set()
-    assert remote.run["wall_seconds"] > 0.5, "the run ended before the worker was killed"
+    note = tmp_path / "killed-shard"
+    client.register_plugin(KillAtFirstShard(victim, str(note)), name="kill-at-first-shard")
+    try:
+        with distributed.get_task_stream(client) as stream:
+            remote = rollpy.distributed.sweep(study, client, shards=12)
+    finally:
+        client.unregister_worker_plugin("kill-at-first-shard")
     assert_same_result(remote, local)
+    assert note.exists(), "the victim never started a shard"
+    killed = note.read_text()
+    # Every shard ran to completion exactly once: the lost worker cost only the shard it
+    # was running, which another worker then ran.
+    done = [t for t in stream.data if "_run_shard" in str(t["key"]) and t.get("status", "OK") == "OK"]
+    keys = [str(t["key"]) for t in done]
+    assert len(keys) == 12 and len(set(keys)) == 12, keys
+    assert killed in keys
     # The nanny restarts the worker (for the next tests too).
     client.wait_for_workers(2, timeout=30)
     assert victim not in client.run(os.getpid).values()
