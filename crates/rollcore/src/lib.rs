@@ -104,8 +104,9 @@ pub use study::{
     PlantSpec, SimSpec, Study, StudySpec, WaveSpec,
 };
 pub use sweep::{
-    DEFAULT_SAMPLES_IN_FLIGHT, MemoryEstimate, SweepOptions, SweepStop, available_memory,
-    bytes_per_sample, memory_estimate, memory_shortfall, run_cells, run_cells_prepared,
+    DEFAULT_SAMPLES_IN_FLIGHT, Delivery, MemoryEstimate, OpenCell, SweepOptions, SweepStop,
+    available_memory, bytes_per_sample, memory_estimate, memory_shortfall, run_cells,
+    run_cells_checkpointed, run_cells_prepared,
 };
 
 /// The output tables: every column of `summary.csv` and `samples.csv`, defined once.

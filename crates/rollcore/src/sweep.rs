@@ -2,7 +2,9 @@
 //! across cells, results handed to a sink in cell order.
 
 use std::ops::Range;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
 
 use rayon::prelude::*;
 
@@ -25,9 +27,39 @@ pub enum SweepStop<E> {
     Cancelled {
         /// First cell not delivered.
         next_cell: u64,
+        /// The samples of cell `next_cell` already computed, when the sweep was inside
+        /// it (only [`run_cells_checkpointed`] computes part of a cell).
+        open: Option<OpenCell>,
     },
     /// The sink failed.
     Sink(E),
+}
+
+/// The samples of an unfinished cell computed so far: samples `0..metrics.len()` of
+/// cell `index`, in order. A checkpoint taken inside a large cell saves this, and
+/// [`run_cells_checkpointed`] continues from it: a cell's statistics need all of its
+/// samples, and each sample's metrics depend only on (seed, cell, sample), so the cell
+/// comes out bit-identical.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OpenCell {
+    /// The cell.
+    pub index: u64,
+    /// Metrics of its first samples.
+    pub metrics: Vec<SampleMetrics>,
+}
+
+/// What [`run_cells_checkpointed`] hands its sink, in order.
+pub enum Delivery<'a, T> {
+    /// A finished cell, with what `prepare` made of it.
+    Cell(CellResult, T),
+    /// After a piece of work that ended inside cell `index`: the metrics of its samples
+    /// computed so far (`0..metrics.len()`, those resumed from included).
+    Open {
+        /// The unfinished cell (the next one to be delivered).
+        index: u64,
+        /// Metrics of its first samples.
+        metrics: &'a [SampleMetrics],
+    },
 }
 
 /// How to run a sweep.
@@ -35,7 +67,7 @@ pub enum SweepStop<E> {
 pub struct SweepOptions<'a> {
     /// Upper bound on samples held at once (at least one cell is always held).
     pub samples_in_flight: usize,
-    /// Raised from outside (e.g. on SIGINT) to stop at the next chunk.
+    /// Raised from outside (e.g. on SIGINT) to stop at the next batch of samples.
     pub cancel: Option<&'a AtomicBool>,
     /// Called from worker threads with the sample-steps just finished.
     pub progress: &'a (dyn Fn(u64) + Sync),
@@ -75,24 +107,128 @@ pub fn run_cells_prepared<T: Send, E: Send>(
     prepare: impl Fn(&CellResult) -> T + Sync,
     mut sink: impl FnMut(CellResult, T) -> Result<(), E> + Send,
 ) -> Result<(), SweepStop<E>> {
-    let per_cell = study.samples_per_cell().max(1) as usize;
-    let chunk = (opts.samples_in_flight / per_cell).max(1) as u64;
+    run_pieces(study, cells, opts, None, None, prepare, |d| match d {
+        Delivery::Cell(r, t) => sink(r, t),
+        Delivery::Open { .. } => Ok(()),
+    })
+}
+
+/// [`run_cells_prepared`] for checkpoints taken by time: the work is cut into pieces of
+/// about `piece_seconds` each (sized from the throughput measured so far, at most
+/// `samples_in_flight` samples), a piece may end inside a cell, and after each piece
+/// that does the sink sees [`Delivery::Open`] with the metrics of that cell's samples
+/// so far. `resume` continues a cell from such metrics (it must be cell `cells.start`
+/// with fewer samples than a cell has). How the work is cut changes no result.
+pub fn run_cells_checkpointed<T: Send, E: Send>(
+    study: &Study,
+    cells: Range<u64>,
+    opts: SweepOptions<'_>,
+    resume: Option<OpenCell>,
+    piece_seconds: f64,
+    prepare: impl Fn(&CellResult) -> T + Sync,
+    sink: impl FnMut(Delivery<'_, T>) -> Result<(), E> + Send,
+) -> Result<(), SweepStop<E>> {
+    run_pieces(
+        study,
+        cells,
+        opts,
+        resume,
+        Some(piece_seconds),
+        prepare,
+        sink,
+    )
+}
+
+/// Where the next sample to compute is: (cell, sample within the cell).
+#[derive(Clone, Copy)]
+struct Position {
+    cell: u64,
+    sample: u64,
+}
+
+/// Samples `first..first + metrics.len()` of one cell, computed in one piece.
+struct Segment {
+    cell: u64,
+    first: u64,
+    samples: Arc<CellSamples>,
+    metrics: Vec<SampleMetrics>,
+}
+
+/// A computed piece: its segments, where the next piece starts, and how long it took.
+struct Piece {
+    segments: Vec<Segment>,
+    end: Position,
+    /// The samples of the cell the piece ended inside, for the next piece.
+    open: Option<Arc<CellSamples>>,
+    samples: u64,
+    seconds: f64,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_pieces<T: Send, E: Send>(
+    study: &Study,
+    cells: Range<u64>,
+    opts: SweepOptions<'_>,
+    resume: Option<OpenCell>,
+    piece_seconds: Option<f64>,
+    prepare: impl Fn(&CellResult) -> T + Sync,
+    mut sink: impl FnMut(Delivery<'_, T>) -> Result<(), E> + Send,
+) -> Result<(), SweepStop<E>> {
+    let per_cell = study.samples_per_cell().max(1);
+    let in_flight = opts.samples_in_flight.max(1) as u64;
+    // Without a time target: whole cells, as many as fit in `samples_in_flight`.
+    let whole_cells = (in_flight / per_cell).max(1) * per_cell;
+    let smallest = (BATCH * rayon::current_num_threads().max(1)) as u64;
+    let mut budget = match piece_seconds {
+        None => whole_cells,
+        Some(_) => smallest.min(in_flight),
+    };
     let steps = study.simulated_steps_per_sample();
     let kernel = study.kernel();
     let cancelled = || opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
-    // Computes the chunk of cells from `start`; None if cancelled meanwhile.
-    let compute = |start: u64| -> Option<Vec<(CellResult, T)>> {
+    // Computes up to `budget` samples from `pos`; None if cancelled meanwhile.
+    let compute = |pos: Position, open: Option<Arc<CellSamples>>, budget: u64| -> Option<Piece> {
         if cancelled() {
             return None;
         }
-        let end = (start + chunk).min(cells.end);
-        let samples: Vec<CellSamples> = (start..end)
-            .into_par_iter()
-            .map(|c| study.cell_samples(c))
+        let started = Instant::now();
+        // (cell, first sample, samples) of each segment.
+        let mut plan = Vec::new();
+        let (mut cell, mut first, mut left) = (pos.cell, pos.sample, budget.max(1));
+        while cell < cells.end && (left > 0 || first >= per_cell) {
+            let n = (per_cell - first.min(per_cell)).min(left);
+            plan.push((cell, first, n));
+            left -= n;
+            if first + n < per_cell {
+                first += n;
+                break;
+            }
+            cell += 1;
+            first = 0;
+        }
+        let end = Position {
+            cell,
+            sample: if cell < cells.end { first } else { 0 },
+        };
+        let fresh: Vec<Arc<CellSamples>> = plan
+            .par_iter()
+            .filter(|&&(_, f, _)| f == 0)
+            .map(|&(c, _, _)| Arc::new(study.cell_samples(c)))
             .collect();
-        let flat: Vec<_> = samples
+        let mut fresh = fresh.into_iter();
+        let samples: Vec<Arc<CellSamples>> = plan
             .iter()
-            .flat_map(|s| s.params.iter().copied())
+            .map(|&(c, f, _)| match (&open, f) {
+                (Some(o), f) if f > 0 && c == pos.cell => Arc::clone(o),
+                _ => fresh
+                    .next()
+                    .unwrap_or_else(|| Arc::new(study.cell_samples(c))),
+            })
+            .collect();
+        let flat: Vec<SampleParams> = plan
+            .iter()
+            .zip(&samples)
+            .flat_map(|(&(_, f, n), s)| s.params[f as usize..(f + n) as usize].iter().copied())
             .collect();
         let metrics: Vec<Vec<SampleMetrics>> = flat
             .par_chunks(BATCH)
@@ -109,47 +245,107 @@ pub fn run_cells_prepared<T: Send, E: Send>(
             return None;
         }
         let mut flat_metrics = metrics.into_iter().flatten();
-        let per_cell: Vec<(CellSamples, Vec<SampleMetrics>)> = samples
-            .into_iter()
-            .map(|s| {
-                let m: Vec<SampleMetrics> = flat_metrics.by_ref().take(s.params.len()).collect();
-                (s, m)
+        let open = (end.sample > 0).then(|| samples.last().map(Arc::clone)).flatten();
+        let segments = plan
+            .iter()
+            .zip(samples)
+            .map(|(&(cell, first, n), samples)| Segment {
+                cell,
+                first,
+                samples,
+                metrics: flat_metrics.by_ref().take(n as usize).collect(),
             })
             .collect();
-        Some(
-            per_cell
-                .into_par_iter()
-                .enumerate()
-                .map(|(i, (s, m))| {
-                    let summary = CellSummary::of(&m);
-                    let r = CellResult {
-                        index: start + i as u64,
-                        samples: s,
-                        metrics: m,
-                        summary,
-                    };
-                    let t = prepare(&r);
-                    (r, t)
-                })
-                .collect(),
-        )
+        Some(Piece {
+            segments,
+            end,
+            open,
+            samples: flat.len() as u64,
+            seconds: started.elapsed().as_secs_f64(),
+        })
     };
-    let mut start = cells.start;
-    if start >= cells.end {
+    if cells.start >= cells.end {
         return Ok(());
     }
-    let mut ready = compute(start);
+    // The unfinished cell: its index and the metrics of its first samples.
+    let mut open: Option<(u64, Vec<SampleMetrics>)> = resume
+        .filter(|o| o.index == cells.start)
+        .map(|o| (o.index, o.metrics));
+    let start = Position {
+        cell: cells.start,
+        sample: open.as_ref().map_or(0, |(_, m)| m.len() as u64),
+    };
+    let open_samples = (start.sample > 0).then(|| Arc::new(study.cell_samples(start.cell)));
+    let mut next_cell = cells.start;
+    let mut ready = compute(start, open_samples, budget);
     loop {
-        let Some(current) = ready else {
-            return Err(SweepStop::Cancelled { next_cell: start });
+        let Some(piece) = ready else {
+            return Err(SweepStop::Cancelled {
+                next_cell,
+                open: open
+                    .filter(|(i, _)| *i == next_cell)
+                    .map(|(index, metrics)| OpenCell { index, metrics }),
+            });
         };
-        let next_start = start + current.len() as u64;
+        if let Some(target) = piece_seconds {
+            let rate = piece.samples as f64 / piece.seconds.max(1e-6);
+            budget = ((rate * target) as u64).clamp(smallest.min(in_flight), in_flight);
+        }
+        let (end, piece_open) = (piece.end, piece.open.clone());
         let (next, sunk) = rayon::join(
-            || (next_start < cells.end).then(|| compute(next_start)),
-            || current.into_iter().try_for_each(|(r, t)| sink(r, t)),
+            || (end.cell < cells.end).then(|| compute(end, piece_open, budget)),
+            || -> Result<(), E> {
+                // Joins each segment to the samples of its cell computed before.
+                let mut finished = Vec::new();
+                for seg in piece.segments {
+                    let mut metrics = match open.take() {
+                        Some((i, mut m)) if i == seg.cell => {
+                            m.extend(seg.metrics);
+                            m
+                        }
+                        other => {
+                            // A piece continues the unfinished cell before any other.
+                            debug_assert!(other.is_none() && seg.first == 0);
+                            seg.metrics
+                        }
+                    };
+                    if metrics.len() as u64 >= per_cell {
+                        metrics.truncate(per_cell as usize);
+                        let samples =
+                            Arc::try_unwrap(seg.samples).unwrap_or_else(|a| (*a).clone());
+                        finished.push((seg.cell, samples, metrics));
+                    } else {
+                        open = Some((seg.cell, metrics));
+                    }
+                }
+                let done: Vec<(CellResult, T)> = finished
+                    .into_par_iter()
+                    .map(|(index, samples, metrics)| {
+                        let summary = CellSummary::of(&metrics);
+                        let r = CellResult {
+                            index,
+                            samples,
+                            metrics,
+                            summary,
+                        };
+                        let t = prepare(&r);
+                        (r, t)
+                    })
+                    .collect();
+                for (r, t) in done {
+                    next_cell = r.index + 1;
+                    sink(Delivery::Cell(r, t))?;
+                }
+                if let Some((index, metrics)) = &open {
+                    sink(Delivery::Open {
+                        index: *index,
+                        metrics,
+                    })?;
+                }
+                Ok(())
+            },
         );
         sunk.map_err(SweepStop::Sink)?;
-        start = next_start;
         match next {
             None => return Ok(()),
             Some(n) => ready = n,
@@ -227,4 +423,134 @@ pub fn available_memory() -> Option<f64> {
     let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
     let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib * 1024.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::StudySpec;
+
+    /// 3 cells of 300 samples with drawn parameters (Latin hypercube across the cell).
+    fn study() -> Study {
+        let text = r#"
+            seed = 5
+            samples = 300
+            design = "latin"
+            [sim]
+            dt = 0.01
+            duration = 2.0
+            [plant]
+            beta = { dist = "uniform", low = 0.5, high = 1.5 }
+            [wave]
+            amplitude = [0.0, 0.5, 1.0]
+            omega = 2.0
+            [actuator]
+            mass = 15
+            arm = 3
+            eccentricity = 1
+            omega_max = 0.15
+            [[gains]]
+            name = "a"
+            k1 = 2
+            k2 = 3
+        "#;
+        let spec: StudySpec = toml::from_str(text).expect("valid");
+        Study::new(spec).expect("valid")
+    }
+
+    fn whole(study: &Study) -> Vec<CellResult> {
+        let mut cells = Vec::new();
+        run_cells(study, 0..3, SweepOptions::default(), |r| -> Result<(), ()> {
+            cells.push(r);
+            Ok(())
+        })
+        .expect("runs");
+        cells
+    }
+
+    /// Runs with the smallest pieces (a time target of 0 s), delivering (finished cells,
+    /// open-cell snapshots).
+    fn in_pieces(
+        study: &Study,
+        resume: Option<OpenCell>,
+        cells: Range<u64>,
+    ) -> (Vec<CellResult>, Vec<OpenCell>) {
+        let (mut done, mut open) = (Vec::new(), Vec::new());
+        let opts = SweepOptions {
+            samples_in_flight: 1000,
+            ..SweepOptions::default()
+        };
+        run_cells_checkpointed(study, cells, opts, resume, 0.0, |_| (), |d| {
+            match d {
+                Delivery::Cell(r, ()) => done.push(r),
+                Delivery::Open { index, metrics } => open.push(OpenCell {
+                    index,
+                    metrics: metrics.to_vec(),
+                }),
+            }
+            Ok::<(), ()>(())
+        })
+        .expect("runs");
+        (done, open)
+    }
+
+    #[test]
+    fn pieces_inside_cells_give_the_cells_of_a_whole_run() {
+        let study = study();
+        let reference = whole(&study);
+        let (done, open) = in_pieces(&study, None, 0..3);
+        // 300 samples per cell and pieces of 64 × threads samples: every cell is cut.
+        assert!(!open.is_empty(), "no piece ended inside a cell");
+        assert_eq!(done.len(), 3);
+        for (a, b) in done.iter().zip(&reference) {
+            assert_eq!((a.index, &a.metrics, &a.summary), (b.index, &b.metrics, &b.summary));
+        }
+        // Every snapshot is a prefix of its cell's samples.
+        for o in &open {
+            let full = &reference[o.index as usize].metrics;
+            assert!(o.metrics.len() < full.len() && o.metrics[..] == full[..o.metrics.len()]);
+        }
+    }
+
+    #[test]
+    fn a_cell_resumed_from_its_first_samples_is_bit_identical() {
+        let study = study();
+        let reference = whole(&study);
+        for k in [1usize, 64, 299] {
+            let resume = OpenCell {
+                index: 1,
+                metrics: reference[1].metrics[..k].to_vec(),
+            };
+            let (done, _) = in_pieces(&study, Some(resume), 1..3);
+            assert_eq!(done.len(), 2);
+            for (a, b) in done.iter().zip(&reference[1..]) {
+                assert_eq!((a.index, &a.metrics, &a.summary), (b.index, &b.metrics, &b.summary));
+                assert_eq!(a.samples.draws, b.samples.draws);
+            }
+        }
+    }
+
+    #[test]
+    fn a_cancelled_sweep_hands_back_the_unfinished_cells_samples() {
+        let study = study();
+        let cancel = AtomicBool::new(false);
+        let opts = SweepOptions {
+            cancel: Some(&cancel),
+            ..SweepOptions::default()
+        };
+        let mut seen = 0;
+        let r = run_cells_checkpointed(&study, 0..3, opts, None, 0.0, |_| (), |d| {
+            if let Delivery::Open { metrics, .. } = d {
+                seen = metrics.len();
+                cancel.store(true, Ordering::Relaxed);
+            }
+            Ok::<(), ()>(())
+        });
+        match r {
+            Err(SweepStop::Cancelled { next_cell: 0, open: Some(o) }) => {
+                assert_eq!((o.index, o.metrics.len()), (0, seen));
+            }
+            other => panic!("expected a cancel inside cell 0, got {other:?}"),
+        }
+    }
 }
