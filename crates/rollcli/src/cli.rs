@@ -104,8 +104,9 @@ pub struct SweepArgs {
     /// Output directory [default: the study file's name without extension].
     #[arg(short, long, value_name = "DIR")]
     pub output: Option<PathBuf>,
-    /// Worker threads [default: all cores].
-    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    /// Worker threads [default: all cores; at most 8 × the cores, since more only
+    /// slows the sweep down].
+    #[arg(long, value_parser = parse_threads)]
     pub threads: Option<u16>,
     /// Also write samples.csv (same as output.samples = true).
     #[arg(long)]
@@ -169,6 +170,35 @@ pub struct SimulateArgs {
 pub struct ValidateArgs {
     #[command(flatten)]
     pub study: StudyArgs,
+    /// The output directory the sweep would write [default: the study file's name
+    /// without extension]: checked for writability and free space.
+    #[arg(short, long, value_name = "DIR")]
+    pub output: Option<PathBuf>,
+    /// Check as if sweeping with --samples.
+    #[arg(long)]
+    pub samples: bool,
+    /// Check as if sweeping with --trajectories.
+    #[arg(long)]
+    pub trajectories: bool,
+}
+
+/// Threads per core beyond which `--threads` is refused.
+pub const MAX_THREADS_PER_CORE: usize = 8;
+
+/// Parses `--threads N`: 1 ≤ N ≤ 8 × the cores.
+pub fn parse_threads(s: &str) -> Result<u16, String> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let max = (MAX_THREADS_PER_CORE * cores).min(usize::from(u16::MAX));
+    let n: u64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a whole number of threads from 1 to {max}, not `{s}`"))?;
+    if n == 0 || n > max as u64 {
+        return Err(format!(
+            "{n} is not in 1..={max}: at most {MAX_THREADS_PER_CORE} threads per core ({cores} cores here); more only slow the sweep down"
+        ));
+    }
+    Ok(n as u16)
 }
 
 /// Parses `K/N` with 0 ≤ K < N.

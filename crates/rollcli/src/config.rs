@@ -3,6 +3,7 @@
 //! All validation happens here, before any work starts. Errors name the file, the key,
 //! the value and what was expected; TOML errors carry line and column.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use rollcore::studyfile;
@@ -49,12 +50,43 @@ pub enum ConfigError {
     },
 }
 
-/// Reads, overrides (`key=value` pairs) and validates a study file.
-pub fn load(path: &Path, overrides: &[String]) -> Result<Study, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
+/// The largest study file read: a study is a few kilobytes of TOML, and `/dev/zero` or
+/// a log given by mistake must not be read until memory runs out.
+pub const MAX_STUDY_BYTES: u64 = 16 << 20;
+
+/// Reads a study file of at most [`MAX_STUDY_BYTES`] as UTF-8 text.
+fn read_text(path: &Path) -> Result<String, ConfigError> {
+    let read = |cause| ConfigError::Read {
         path: path.into(),
         cause,
-    })?;
+    };
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_STUDY_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(read)?;
+    if bytes.len() as u64 > MAX_STUDY_BYTES {
+        return Err(ConfigError::Parse {
+            path: path.into(),
+            message: format!(
+                "the file is larger than {} MiB; a study file is a few kilobytes of TOML (see examples/)",
+                MAX_STUDY_BYTES >> 20
+            ),
+        });
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        read(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "stream did not contain valid UTF-8 (at byte {})",
+                e.utf8_error().valid_up_to()
+            ),
+        ))
+    })
+}
+
+/// Reads, overrides (`key=value` pairs) and validates a study file.
+pub fn load(path: &Path, overrides: &[String]) -> Result<Study, ConfigError> {
+    let text = read_text(path)?;
     let spec = parse(&text, path, overrides)?;
     let with = if overrides.is_empty() {
         String::new()
@@ -90,7 +122,16 @@ pub fn parse(text: &str, path: &Path, overrides: &[String]) -> Result<StudySpec,
     let mut table = studyfile::table_from_text(text).map_err(parse_err)?;
     for arg in overrides {
         studyfile::apply_override(&mut table, arg).map_err(|message| ConfigError::Override {
-            arg: arg.clone(),
+            arg: arg
+                .chars()
+                .map(|c| {
+                    if c.is_control() {
+                        c.escape_default().to_string()
+                    } else {
+                        c.to_string()
+                    }
+                })
+                .collect(),
             message,
         })?;
     }

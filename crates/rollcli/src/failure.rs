@@ -9,8 +9,9 @@ pub enum Failure {
     Input(anyhow::Error),
     /// A failure while working: I/O, a full disk (exit 1).
     Runtime(anyhow::Error),
-    /// Interrupted (exit 130; the checkpoint is kept for `--resume`).
-    Interrupted,
+    /// Stopped by a signal (exit 128 + its number: 130 SIGINT, 143 SIGTERM, 129
+    /// SIGHUP; the checkpoint is kept for `--resume`).
+    Interrupted(i32),
 }
 
 impl Failure {

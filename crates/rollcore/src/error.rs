@@ -26,9 +26,12 @@ pub enum ParamError {
     },
     /// Gains for which the closed loop (16) is not exponentially stable.
     #[error(
-        "gains k1 = {k1}, k2 = {k2} with beta = {beta} make the closed loop (16) unstable: \
+        "gains k1 = {}, k2 = {} with beta = {} make the closed loop (16) unstable: \
          {reason}; the characteristic polynomial (17) s^2 + (beta + k1) s + (1 + k2) \
-         needs beta + k1 > 0 and 1 + k2 > 0"
+         needs beta + k1 > 0 and 1 + k2 > 0",
+        short(*k1),
+        short(*k2),
+        short(*beta)
     )]
     UnstableGains {
         /// Velocity gain.
@@ -41,7 +44,7 @@ pub enum ParamError {
         reason: String,
     },
     /// A time step that does not divide a required interval.
-    #[error("{name} = {value} must be a whole multiple of dt = {dt}")]
+    #[error("{name} = {} must be a whole multiple of dt = {}", short(*value), short(*dt))]
     NotMultipleOfStep {
         /// Dotted name of the parameter.
         name: String,

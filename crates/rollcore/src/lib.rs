@@ -90,7 +90,7 @@ pub use model::plant::{EscapePlant, INITIAL_LIMIT, InitialState};
 pub use model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaState, Spectrum};
 pub use model::wave::{RegularWave, WaveKind};
 pub use results::CellResult;
-pub use results::run_info::{RunInfo, ShardInfo};
+pub use results::run_info::{FileRecord, RunInfo, ShardInfo};
 pub use results::stats::{CellSummary, OffSummary};
 pub use results::trajectory::{Series, TRAJECTORY_COLUMNS, Trajectory, record};
 pub use rng::{Purpose, Stream, philox4x32_10};

@@ -1,130 +1,177 @@
 //! `rollcli merge`: combines the output directories of `rollcli sweep --shard K/N` into
 //! exactly the files one run of the whole study writes.
 
-use std::io::Write;
+use std::collections::BTreeMap;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use rollcore::{RunInfo, ShardInfo, Study};
+use rollcore::{FileRecord, RunInfo, ShardInfo, Study};
 
 use crate::cli::MergeArgs;
+use crate::commands::sweep::shard_cells;
 use crate::failure::Failure;
-use crate::output::csv::read_totals;
+use crate::outdir::{self, Kind, OutDir, hash_file, verify_run};
+use crate::output::csv::{read_totals, samples_header, summary_header};
 use crate::output::json::write_run;
 use crate::output::mcap::write_worst;
 use crate::output::write_atomically;
 
-/// Runs `rollcli merge PARTS... -o OUT`.
-pub fn run(a: &MergeArgs) -> Result<(), Failure> {
-    let (parts, out) = (&a.parts, &a.output);
-    let mut infos = Vec::new();
-    for dir in parts {
-        let path = dir.join("run.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| {
+/// The largest run.json read (a study's resolved configuration is a few kilobytes).
+const MAX_RUN_JSON: u64 = 64 << 20;
+
+/// A part: its directory, run.json and shard.
+struct Part {
+    dir: PathBuf,
+    info: RunInfo,
+    shard: ShardInfo,
+}
+
+/// Reads a part's run.json, refusing what no sweep writes.
+fn read_part(dir: &Path) -> Result<Part, Failure> {
+    let path = dir.join("run.json");
+    let mut bytes = Vec::new();
+    std::fs::File::open(&path)
+        .and_then(|f| f.take(MAX_RUN_JSON).read_to_end(&mut bytes))
+        .map_err(|e| {
             Failure::input(format!(
                 "{} is not a finished sweep: cannot read {}: {e}",
                 dir.display(),
                 path.display()
             ))
         })?;
-        let info: RunInfo = serde_json::from_str(&text).map_err(|e| {
-            Failure::input(format!("{}: not a rollcli run.json: {e}", path.display()))
-        })?;
-        let shard = info.shard.ok_or_else(|| {
-            Failure::input(format!(
-                "{}: not the run.json of a sweep (it names no shard)",
-                path.display()
-            ))
-        })?;
-        infos.push((dir.clone(), info, shard));
-    }
-    let Some((first_dir, first, first_shard)) = infos.first() else {
-        return Err(Failure::input("merge needs at least one sweep directory"));
-    };
-    for (dir, i, shard) in &infos {
-        if i.config_hash != first.config_hash {
-            return Err(Failure::input(format!(
-                "{} and {} are parts of different studies (config hash {} and {})",
-                first_dir.display(),
-                dir.display(),
-                first.config_hash,
-                i.config_hash
-            )));
-        }
-        if shard.count != first_shard.count || i.outputs != first.outputs {
-            return Err(Failure::input(format!(
-                "{} and {} were split differently ({} and {} shards) or wrote different files",
-                first_dir.display(),
-                dir.display(),
-                first_shard.count,
-                shard.count
-            )));
-        }
-    }
-    let n = first_shard.count;
-    let mut by_index: Vec<Option<&PathBuf>> = vec![None; n as usize];
-    for (dir, _, shard) in &infos {
-        let slot = &mut by_index[shard.index as usize];
-        if let Some(other) = slot {
-            return Err(Failure::input(format!(
-                "{} and {} are both shard {}/{n}: the parts overlap",
-                other.display(),
-                dir.display(),
-                shard.index
-            )));
-        }
-        *slot = Some(dir);
-    }
-    let missing: Vec<String> = by_index
-        .iter()
-        .enumerate()
-        .filter(|(_, d)| d.is_none())
-        .map(|(k, _)| format!("{k}/{n}"))
-        .collect();
-    if !missing.is_empty() {
-        return Err(Failure::input(format!(
-            "the set of parts is incomplete: shard(s) {} missing",
-            missing.join(", ")
-        )));
-    }
-    let study = Study::new(first.config.clone()).map_err(|e| {
+    let info: RunInfo = serde_json::from_slice(&bytes).map_err(|e| {
+        Failure::input(format!("{}: not a rollcli run.json: {e}", path.display()))
+    })?;
+    let shard = info.shard.ok_or_else(|| {
         Failure::input(format!(
-            "{}: the study in run.json is invalid: {e}",
-            first_dir.display()
+            "{}: not the run.json of a sweep (it names no shard)",
+            path.display()
         ))
     })?;
-    if study.config_hash() != first.config_hash || study.n_cells() != first.cells {
+    if shard.count == 0 || shard.index >= shard.count {
+        return Err(Failure::input(format!(
+            "{}: damaged: shard {}/{} is not a part of a study (expected K/N with 0 <= K < N)",
+            path.display(),
+            shard.index,
+            shard.count
+        )));
+    }
+    Ok(Part {
+        dir: dir.to_path_buf(),
+        info,
+        shard,
+    })
+}
+
+/// Runs `rollcli merge PARTS... -o OUT`.
+pub fn run(a: &MergeArgs) -> Result<(), Failure> {
+    let (parts, out) = (&a.parts, &a.output);
+    let infos = parts
+        .iter()
+        .map(|d| read_part(d))
+        .collect::<Result<Vec<Part>, Failure>>()?;
+    let Some(first) = infos.first() else {
+        return Err(Failure::input("merge needs at least one sweep directory"));
+    };
+    for p in &infos {
+        if p.info.config_hash != first.info.config_hash {
+            return Err(Failure::input(format!(
+                "{} and {} are parts of different studies (config hash {} and {})",
+                first.dir.display(),
+                p.dir.display(),
+                first.info.config_hash,
+                p.info.config_hash
+            )));
+        }
+        if p.shard.count != first.shard.count || p.info.outputs != first.info.outputs {
+            return Err(Failure::input(format!(
+                "{} and {} were split differently ({} and {} shards) or wrote different files",
+                first.dir.display(),
+                p.dir.display(),
+                first.shard.count,
+                p.shard.count
+            )));
+        }
+    }
+    let n = first.shard.count;
+    let mut by_index: BTreeMap<u64, &Part> = BTreeMap::new();
+    for p in &infos {
+        if let Some(other) = by_index.insert(p.shard.index, p) {
+            return Err(Failure::input(format!(
+                "{} and {} are both shard {}/{n}: the parts overlap",
+                other.dir.display(),
+                p.dir.display(),
+                p.shard.index
+            )));
+        }
+    }
+    if by_index.len() as u64 != n {
+        // n > the parts given here, so the loop is bounded by what is listed.
+        let missing: Vec<String> = (0..n)
+            .filter(|k| !by_index.contains_key(k))
+            .take(16)
+            .map(|k| format!("{k}/{n}"))
+            .collect();
+        let more = n - by_index.len() as u64;
+        return Err(Failure::input(format!(
+            "the set of parts is incomplete: shard(s) {}{} missing",
+            missing.join(", "),
+            if more > missing.len() as u64 {
+                format!(" and {} more", more - missing.len() as u64)
+            } else {
+                String::new()
+            }
+        )));
+    }
+    let study = Study::new(first.info.config.clone()).map_err(|e| {
+        Failure::input(format!(
+            "{}: the study in run.json is invalid: {e}",
+            first.dir.display()
+        ))
+    })?;
+    if study.config_hash() != first.info.config_hash || study.n_cells() != first.info.cells {
         return Err(Failure::input(format!(
             "{}: run.json's study does not match its hash",
-            first_dir.display()
+            first.dir.display()
         )));
     }
-    if out.exists() && !out.is_dir() {
+    let ordered: Vec<&Part> = by_index.values().copied().collect();
+    let tables: Vec<&str> = ["summary.csv", "samples.csv"]
+        .into_iter()
+        .filter(|t| first.info.outputs.iter().any(|o| o == t))
+        .collect();
+    if !tables.contains(&"summary.csv") {
         return Err(Failure::input(format!(
-            "the output path {} is a file, not a directory",
+            "{}: run.json lists no summary.csv",
+            first.dir.display()
+        )));
+    }
+    for p in &ordered {
+        check_part(&study, p, &tables)?;
+    }
+    if parts.iter().any(|p| same_dir(p, out)) {
+        return Err(Failure::input(format!(
+            "-o {} is one of the parts; merge into another directory",
             out.display()
         )));
     }
-    if !a.force && out.join("run.json").exists() {
-        return Err(Failure::input(format!(
-            "{} already holds a finished sweep (run.json); pass --force to replace it",
-            out.display()
-        )));
-    }
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create the output directory {}", out.display()))?;
-    let dirs: Vec<&PathBuf> = by_index.into_iter().flatten().collect();
-    for table in ["summary.csv", "samples.csv"] {
-        if first.outputs.iter().any(|o| o == table) {
-            concat_tables(&dirs, table, &out.join(table))?;
-        }
+    // Held to the end: the lock of the output directory.
+    let _dir = claim_output(a, &first.info.outputs)?;
+    let mut files = Vec::new();
+    for table in &tables {
+        let path = out.join(table);
+        concat_tables(&ordered, table, &path)?;
+        files.push(file_record(&path)?);
     }
     let totals = read_totals(&out.join("summary.csv"))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .build()
         .context("cannot start the worker threads")?;
-    if first.outputs.iter().any(|o| o == "trajectories.mcap") {
-        write_worst(&study, &out.join("trajectories.mcap"), &totals.worst, &pool)?;
+    if first.info.outputs.iter().any(|o| o == "trajectories.mcap") {
+        let path = out.join("trajectories.mcap");
+        write_worst(&study, &path, &totals.worst, &pool, None)?;
+        files.push(file_record(&path)?);
     }
     let mut info = RunInfo::new(
         "rollcli",
@@ -142,11 +189,14 @@ pub fn run(a: &MergeArgs) -> Result<(), Failure> {
     });
     info.capsized = totals.capsized;
     info.diverged = totals.diverged;
-    let wall: f64 = infos.iter().map(|(_, i, _)| i.wall_seconds).sum();
+    let wall: f64 = infos.iter().map(|p| p.info.wall_seconds).sum();
     info.timed(wall, study.sample_steps());
-    info.threads = first.threads;
-    info.isa = first.isa.clone();
-    info.outputs = first.outputs.clone();
+    info.threads = first.info.threads;
+    info.isa = first.info.isa.clone();
+    info.outputs = first.info.outputs.clone();
+    info.cells_computed = 0;
+    info.samples_computed = 0;
+    info.files = files;
     write_run(&out.join("run.json"), &info)?;
     if !a.quiet {
         eprintln!(
@@ -158,11 +208,135 @@ pub fn run(a: &MergeArgs) -> Result<(), Failure> {
     Ok(())
 }
 
+/// Whether two paths name the same existing directory.
+fn same_dir(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Checks a part: its cells are those of its shard, its files are those its run.json
+/// describes (sizes and hashes), and its tables have the study's header and one row
+/// per cell (per sample for samples.csv).
+fn check_part(study: &Study, p: &Part, tables: &[&str]) -> Result<(), Failure> {
+    let damaged = |why: String| {
+        Failure::input(format!(
+            "{} is a damaged part (shard {}/{}): {why}",
+            p.dir.display(),
+            p.shard.index,
+            p.shard.count
+        ))
+    };
+    let cells = shard_cells(study.n_cells(), p.shard.index, p.shard.count);
+    if (p.shard.first_cell, p.shard.end_cell) != (cells.start, cells.end)
+        || p.info.cell_range != [cells.start, cells.end]
+    {
+        return Err(damaged(format!(
+            "run.json says cells {}..{}, shard {}/{} of {} cells is {}..{}",
+            p.shard.first_cell,
+            p.shard.end_cell,
+            p.shard.index,
+            p.shard.count,
+            study.n_cells(),
+            cells.start,
+            cells.end
+        )));
+    }
+    verify_run(&p.dir, &p.info).map_err(damaged)?;
+    let n = cells.end - cells.start;
+    for table in tables {
+        let (header, rows) = if *table == "summary.csv" {
+            (summary_header(study), n)
+        } else {
+            (samples_header(study), n * study.samples_per_cell())
+        };
+        let path = p.dir.join(table);
+        let mut r = csv::Reader::from_path(&path)
+            .map_err(|e| damaged(format!("cannot read {}: {e}", path.display())))?;
+        let h: Vec<String> = r
+            .headers()
+            .map_err(|e| damaged(format!("{}: {e}", path.display())))?
+            .iter()
+            .map(str::to_owned)
+            .collect();
+        if h != header {
+            return Err(damaged(format!(
+                "{} does not have this study's header",
+                path.display()
+            )));
+        }
+        let mut count = 0u64;
+        for rec in r.records() {
+            rec.map_err(|e| damaged(format!("{}: {e}", path.display())))?;
+            count += 1;
+        }
+        if count != rows {
+            return Err(damaged(format!(
+                "{} has {count} rows, its shard {rows}",
+                path.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Takes the output directory under its lock: refuses one with a finished sweep
+/// (without --force) or with files rollcli did not write (without --force), clears
+/// the previous run's files with --force, and claims the merged files' names.
+fn claim_output(a: &MergeArgs, outputs: &[String]) -> Result<OutDir, Failure> {
+    let out = &a.output;
+    outdir::survey(out)?;
+    crate::preflight::check_writable(out)?;
+    let mut dir = OutDir::lock(out)?;
+    let survey = outdir::survey(out)?;
+    if a.force {
+        dir.remove("run.json")?;
+        for f in dir.files(None) {
+            dir.remove(&f)?;
+        }
+    } else if dir.owns("run.json").is_some() && out.join("run.json").exists() {
+        return Err(Failure::input(format!(
+            "{} already holds a finished sweep (run.json); pass --force to replace it",
+            out.display()
+        )));
+    } else if let Some(f) = dir.files(None).iter().find(|f| out.join(f).exists()) {
+        return Err(Failure::input(format!(
+            "{} holds {} of an earlier rollcli run; pass --force to replace it",
+            out.display(),
+            out.join(f).display()
+        )));
+    } else if !survey.foreign.is_empty() {
+        return Err(Failure::input(format!(
+            "{} holds files that rollcli did not write ({}); pass --force to write beside them (they are kept), or choose another -o",
+            out.display(),
+            outdir::some_names(&survey.foreign, 5)
+        )));
+    }
+    for f in outputs.iter().map(String::as_str).chain(["run.json"]) {
+        dir.claim(f, Kind::Run)?;
+    }
+    Ok(dir)
+}
+
+/// The size and hash of a written file.
+fn file_record(path: &Path) -> anyhow::Result<FileRecord> {
+    let (bytes, sha256) = hash_file(path, None)?;
+    Ok(FileRecord {
+        name: path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+        bytes,
+        sha256,
+    })
+}
+
 /// Writes the header of the first part and the data rows of every part, in order.
-fn concat_tables(dirs: &[&PathBuf], name: &str, to: &Path) -> anyhow::Result<()> {
+fn concat_tables(parts: &[&Part], name: &str, to: &Path) -> anyhow::Result<()> {
     write_atomically(to, |w| {
-        for (i, dir) in dirs.iter().enumerate() {
-            let path = dir.join(name);
+        for (i, p) in parts.iter().enumerate() {
+            let path = p.dir.join(name);
             let text =
                 std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
             let body_at = text

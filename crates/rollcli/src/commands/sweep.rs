@@ -1,27 +1,35 @@
 //! `rollcli sweep`: a study's cells × samples in parallel, with shards, checkpoints and
-//! resume, in three steps: [`plan`] (everything checked before any work), [`compute`]
-//! (the cells, their rows appended to checkpointed tables in `.partial/`) and
-//! [`finish`] (the tables moved into place, the MCAP, run.json).
+//! resume, in four steps: [`plan`] (the study and what can be known of the outputs,
+//! checked before anything is written), [`start`] (the output directory taken under its
+//! lock: a fresh run, a checkpoint to resume, or a finished run), [`compute`] (the
+//! cells, their rows appended to checkpointed tables) and [`finish`] (the tables moved
+//! into place, the MCAP, run.json last).
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow};
 use rollcore::{
-    CellResult, DEFAULT_SAMPLES_IN_FLIGHT, Isa, RunInfo, ShardInfo, Study, SweepOptions, SweepStop,
-    run_cells_prepared,
+    CellResult, DEFAULT_SAMPLES_IN_FLIGHT, Delivery, FileRecord, Isa, OpenCell, RunInfo,
+    SampleMetrics, ShardInfo, Study, SweepOptions, SweepStop, run_cells_checkpointed,
 };
 
-use crate::checkpoint::{self, State, Table};
+use crate::checkpoint::{self, Damaged, Spill, State, Table};
 use crate::cli::SweepArgs;
 use crate::config;
 use crate::failure::Failure;
+use crate::outdir::{self, Kind, OutDir, hash_file, some_names, verify_run};
 use crate::output::csv::{format_rows, read_totals, samples_header, summary_header};
 use crate::output::json::write_run;
 use crate::output::mcap::write_worst;
+use crate::preflight;
 use crate::progress;
+use crate::shell::quote;
+use crate::signals::{Interrupted, Signals};
+
+/// Seconds of work per piece: the sink sees progress (and may checkpoint) at least this
+/// often, and the tail of a piece where threads wait costs a small fraction of it.
+const PIECE_SECONDS: f64 = 0.5;
 
 /// The cells of shard `k` of `n` (0-based): a contiguous block, the blocks in order.
 pub fn shard_cells(total: u64, k: u64, n: u64) -> std::ops::Range<u64> {
@@ -30,8 +38,33 @@ pub fn shard_cells(total: u64, k: u64, n: u64) -> std::ops::Range<u64> {
 }
 
 /// The output directory when `-o` is not given: the study file's name without extension.
-fn default_output(config: &Path) -> PathBuf {
+pub fn default_output(config: &Path) -> PathBuf {
     PathBuf::from(config.file_stem().unwrap_or_else(|| "sweep".as_ref()))
+}
+
+/// The output directory of `-o`, or the default one; refuses a default that is the
+/// study file itself (a study file without an extension).
+pub fn output_dir(config: &Path, output: Option<&PathBuf>) -> Result<PathBuf, Failure> {
+    if let Some(o) = output {
+        return Ok(o.clone());
+    }
+    let out = default_output(config);
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    };
+    if out.is_file() {
+        let why = if same(&out, config) {
+            "the study file itself (it has no extension)".to_string()
+        } else {
+            "an existing file".to_string()
+        };
+        return Err(Failure::input(format!(
+            "the default output directory {} (the study file's name without extension) is {why}; choose one with -o DIR",
+            out.display()
+        )));
+    }
+    Ok(out)
 }
 
 /// A sweep, checked and ready to run.
@@ -43,90 +76,38 @@ struct Plan {
     want_mcap: bool,
     shard: (u64, u64),
     cells: std::ops::Range<u64>,
-    /// Where the tables stand: fresh, or the checkpoint being resumed.
-    state: State,
-    resumed: bool,
 }
 
 /// Runs `rollcli sweep`.
 pub fn run(a: SweepArgs) -> Result<(), Failure> {
+    let signals = Signals::install().context("cannot install the signal handlers")?;
     let plan = plan(a)?;
+    let mut dir = OutDir::lock(&plan.out)?;
+    let Some((state, open)) = start(&plan, &mut dir)? else {
+        return Ok(());
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(plan.args.threads.map_or(0, usize::from))
         .build()
         .context("cannot start the worker threads")?;
-    let computed = compute(&plan, &pool)?;
-    finish(&plan, &pool, computed)
+    let computed = compute(&plan, &pool, &signals, state, open)?;
+    finish(&plan, &pool, &signals, computed)?;
+    drop(dir);
+    Ok(())
 }
 
-/// Loads and checks the study, the output directory and any checkpoint there, before
-/// any work starts.
+/// Loads and checks the study and what can be known of the outputs, writing nothing.
 fn plan(a: SweepArgs) -> Result<Plan, Failure> {
     let study = config::load(&a.study.config, &a.study.set)?;
-    let out = a
-        .output
-        .clone()
-        .unwrap_or_else(|| default_output(&a.study.config));
+    let out = output_dir(&a.study.config, a.output.as_ref())?;
     let want_samples = a.samples || study.spec().output.samples;
     let want_mcap = a.trajectories || study.spec().output.trajectories;
     let shard = a.shard.unwrap_or((0, 1));
     let cells = shard_cells(study.n_cells(), shard.0, shard.1);
-    if out.exists() && !out.is_dir() {
-        return Err(Failure::input(format!(
-            "the output path {} is a file, not a directory",
-            out.display()
-        )));
-    }
+    outdir::survey(&out)?;
     config::check_memory(&a.study.config, &study, want_mcap)?;
-    let hash = study.config_hash();
-    let fresh = State {
-        config_hash: hash.clone(),
-        shard,
-        samples: want_samples,
-        next_cell: cells.start,
-        summary_bytes: 0,
-        samples_bytes: 0,
-    };
-    let previous = checkpoint::read(&out)?;
-    let resumed = a.resume && previous.is_some();
-    let state = match previous {
-        Some(p) if a.resume => {
-            if p.config_hash != hash {
-                return Err(Failure::input(format!(
-                    "{} holds an interrupted sweep of a different study (config hash {} here, {} there); \
-                     resume it with the study it was started with, or pass --force to start over",
-                    out.display(),
-                    hash,
-                    p.config_hash
-                )));
-            }
-            if (p.shard, p.samples) != (fresh.shard, fresh.samples) {
-                return Err(Failure::input(format!(
-                    "{} holds an interrupted sweep of shard {}/{} (samples.csv: {}); resume it with the same --shard and outputs",
-                    out.display(),
-                    p.shard.0,
-                    p.shard.1,
-                    p.samples
-                )));
-            }
-            p
-        }
-        Some(_) if !a.force => {
-            return Err(Failure::input(format!(
-                "{} holds an interrupted sweep; pass --resume to finish it or --force to start over",
-                out.display()
-            )));
-        }
-        _ => {
-            if !a.force && out.join("run.json").exists() {
-                return Err(Failure::input(format!(
-                    "{} already holds a finished sweep (run.json); pass --force to replace it or -o to choose another directory",
-                    out.display()
-                )));
-            }
-            fresh
-        }
-    };
+    preflight::check_mcap(&a.study.config, &study, want_mcap)?;
+    preflight::check_writable(&out)?;
     Ok(Plan {
         args: a,
         study,
@@ -135,9 +116,254 @@ fn plan(a: SweepArgs) -> Result<Plan, Failure> {
         want_mcap,
         shard,
         cells,
-        state,
-        resumed,
     })
+}
+
+/// The files this run writes.
+fn run_files(plan: &Plan) -> Vec<&'static str> {
+    let mut f = vec!["summary.csv"];
+    if plan.want_samples {
+        f.push("samples.csv");
+    }
+    if plan.want_mcap {
+        f.push("trajectories.mcap");
+    }
+    f.push("run.json");
+    f
+}
+
+/// The options of this sweep that shape its output, as `rollcli sweep` arguments.
+fn shaping_args(plan: &Plan) -> Vec<String> {
+    let a = &plan.args;
+    let mut v = vec![
+        "rollcli".to_string(),
+        "sweep".into(),
+        a.study.config.display().to_string(),
+        "-o".into(),
+        plan.out.display().to_string(),
+    ];
+    for s in &a.study.set {
+        v.push("--set".into());
+        v.push(s.clone());
+    }
+    if a.samples {
+        v.push("--samples".into());
+    }
+    if a.trajectories {
+        v.push("--trajectories".into());
+    }
+    if let Some((k, n)) = a.shard {
+        v.push("--shard".into());
+        v.push(format!("{k}/{n}"));
+    }
+    v
+}
+
+/// The command that resumes this sweep, ready to paste into a shell.
+fn resume_command(plan: &Plan) -> String {
+    let mut v: Vec<String> = shaping_args(plan).iter().map(|a| quote(a)).collect();
+    v.push("--resume".into());
+    v.join(" ")
+}
+
+/// Takes the output directory: decides between a fresh run, the checkpoint to resume
+/// and a finished run (None: nothing to do), and clears what `--force` replaces.
+fn start(plan: &Plan, dir: &mut OutDir) -> Result<Option<(State, Option<OpenCell>)>, Failure> {
+    let (a, out, study) = (&plan.args, &plan.out, &plan.study);
+    let survey = outdir::survey(out)?;
+    let hash = study.config_hash();
+    let previous = checkpoint::read(out);
+    let finished = dir.owns("run.json").is_some() && out.join("run.json").is_file();
+    let damaged = |e: &anyhow::Error| e.downcast_ref::<Damaged>().map(|d| d.0.clone());
+    let fresh = State {
+        config_hash: hash.clone(),
+        shard: plan.shard,
+        samples: plan.want_samples,
+        trajectories: plan.want_mcap,
+        next_cell: plan.cells.start,
+        summary_bytes: 0,
+        summary_sha256: checkpoint::empty_sha256(),
+        samples_bytes: 0,
+        samples_sha256: checkpoint::empty_sha256(),
+        open: None,
+    };
+    let mut resumed: Option<(State, Option<OpenCell>)> = None;
+    if a.force {
+        // Start over: the checkpoint (even a damaged one) and every file rollcli wrote
+        // here go; files it did not write stay.
+        let partial = checkpoint::partial_dir(out);
+        if partial.exists() {
+            std::fs::remove_dir_all(&partial)
+                .with_context(|| format!("cannot remove {}", partial.display()))?;
+        }
+        // run.json first: a kill in between leaves no run.json beside other files.
+        dir.remove("run.json")?;
+        for f in dir.files(None) {
+            dir.remove(&f)?;
+        }
+    } else {
+        match previous {
+            Err(e) => {
+                let why = damaged(&e).ok_or(Failure::Runtime(e))?;
+                return Err(Failure::input(format!(
+                    "{} holds a checkpoint that cannot be resumed: {why}; pass --force to start over",
+                    out.display()
+                )));
+            }
+            Ok(Some(p)) if a.resume => resumed = Some(check_resumable(plan, p)?),
+            Ok(Some(_)) => {
+                return Err(Failure::input(format!(
+                    "{} holds an interrupted sweep; pass --resume to finish it or --force to start over",
+                    out.display()
+                )));
+            }
+            Ok(None) if finished => {
+                if a.resume {
+                    return already_complete(plan, &hash).map(|()| None);
+                }
+                return Err(Failure::input(format!(
+                    "{} already holds a finished sweep (run.json); pass --force to replace it or -o to choose another directory",
+                    out.display()
+                )));
+            }
+            Ok(None) => {
+                if let Some(f) = dir.files(None).iter().find(|f| out.join(f).exists()) {
+                    return Err(Failure::input(format!(
+                        "{} holds {} of an earlier rollcli run, without its run.json; pass --force to replace the run",
+                        out.display(),
+                        out.join(f).display()
+                    )));
+                }
+                if !survey.foreign.is_empty() {
+                    return Err(Failure::input(format!(
+                        "{} holds files that rollcli did not write ({}); rollcli writes into an empty directory or its own: pass --force to write beside them (they are kept), or choose another -o",
+                        out.display(),
+                        some_names(&survey.foreign, 5)
+                    )));
+                }
+            }
+        }
+    }
+    for f in run_files(plan) {
+        dir.claim(f, Kind::Run)?;
+    }
+    let (state, open) = resumed.unwrap_or((fresh, None));
+    // The outputs of the cells still to compute must fit.
+    let todo = plan.cells.end - state.next_cell.min(plan.cells.end);
+    let size = preflight::estimate(
+        study,
+        todo,
+        plan.want_samples,
+        plan.want_mcap.then_some(plan.cells.end - plan.cells.start),
+    );
+    if let Some(w) = preflight::check_space(out, &size)?
+        && !a.quiet
+    {
+        eprintln!("warning: {w}");
+    }
+    Ok(Some((state, open)))
+}
+
+/// Checks that checkpoint `p` is of this sweep, and reads its unfinished cell.
+fn check_resumable(plan: &Plan, p: State) -> Result<(State, Option<OpenCell>), Failure> {
+    let out = &plan.out;
+    let hash = plan.study.config_hash();
+    if p.config_hash != hash {
+        return Err(Failure::input(format!(
+            "{} holds an interrupted sweep of a different study (config hash {} here, {} there); \
+             resume it with the study and --set options it was started with, or pass --force to start over",
+            out.display(),
+            hash,
+            p.config_hash
+        )));
+    }
+    let word = |b: bool| if b { "with" } else { "without" };
+    if p.shard != plan.shard {
+        return Err(Failure::input(format!(
+            "{} holds an interrupted sweep of shard {}/{}, not {}/{}; resume it with --shard {}/{}",
+            out.display(),
+            p.shard.0,
+            p.shard.1,
+            plan.shard.0,
+            plan.shard.1,
+            p.shard.0,
+            p.shard.1
+        )));
+    }
+    if (p.samples, p.trajectories) != (plan.want_samples, plan.want_mcap) {
+        return Err(Failure::input(format!(
+            "{} holds an interrupted sweep {} samples.csv and {} trajectories.mcap; resume it with the same outputs (--samples, --trajectories)",
+            out.display(),
+            word(p.samples),
+            word(p.trajectories)
+        )));
+    }
+    let damaged = |why: String| {
+        Failure::input(format!(
+            "{} holds a checkpoint that cannot be resumed: {why}; pass --force to start over",
+            out.display()
+        ))
+    };
+    if !(plan.cells.start..=plan.cells.end).contains(&p.next_cell) {
+        return Err(damaged(format!(
+            "its next cell {} is outside the shard's cells {}..{}",
+            p.next_cell, plan.cells.start, plan.cells.end
+        )));
+    }
+    let open = match &p.open {
+        None => None,
+        Some(o) => {
+            if o.cell != p.next_cell || o.samples >= plan.study.samples_per_cell() {
+                return Err(damaged(format!(
+                    "its unfinished cell {} with {} samples does not follow cell {}",
+                    o.cell, o.samples, p.next_cell
+                )));
+            }
+            Some(checkpoint::read_open(out, o).map_err(|e| damaged(format!("{e:#}")))?)
+        }
+    };
+    Ok((p, open))
+}
+
+/// `--resume` of a finished sweep: a success when it is this sweep and its files are
+/// those run.json describes.
+fn already_complete(plan: &Plan, hash: &str) -> Result<(), Failure> {
+    let out = &plan.out;
+    let path = out.join("run.json");
+    let info: RunInfo = std::fs::read(&path)
+        .map_err(anyhow::Error::from)
+        .and_then(|b| serde_json::from_slice(&b).map_err(anyhow::Error::from))
+        .map_err(|e| {
+            Failure::input(format!(
+                "{}: not a run.json ({e}); pass --force to compute the sweep again",
+                path.display()
+            ))
+        })?;
+    let shard = info.shard.map(|s| (s.index, s.count));
+    let mut wanted: Vec<&str> = run_files(plan);
+    wanted.retain(|f| *f != "run.json");
+    if info.config_hash != hash || shard != Some(plan.shard) || info.outputs != wanted {
+        return Err(Failure::input(format!(
+            "{} holds a finished sweep, but not this one (config hash {}, shard {:?}, files {:?}; this sweep: {hash}, {:?}, {:?}); pass --force to replace it or -o to choose another directory",
+            out.display(),
+            info.config_hash,
+            shard,
+            info.outputs,
+            plan.shard,
+            wanted
+        )));
+    }
+    verify_run(out, &info).map_err(|why| {
+        Failure::input(format!("{why}; pass --force to compute the sweep again"))
+    })?;
+    if !plan.args.quiet {
+        eprintln!(
+            "{} already holds this sweep, complete ({} cells); nothing to do",
+            out.display(),
+            plan.cells.end - plan.cells.start
+        );
+    }
+    Ok(())
 }
 
 /// A positive number from the environment (for the tests of checkpoints and resume).
@@ -150,25 +376,55 @@ struct Computed {
     wall_seconds: f64,
     sample_steps: f64,
     isa: Isa,
+    /// First cell this process computed.
+    resumed_at: u64,
+    samples_computed: u64,
+    /// (length, SHA-256) of summary.csv and samples.csv.
+    summary: (u64, String),
+    samples: Option<(u64, String)>,
 }
 
-/// Computes the cells not yet in the tables, appending their rows to `.partial/` and
-/// checkpointing about once a second; on Ctrl-C saves a final checkpoint and says how to
-/// resume.
-fn compute(plan: &Plan, pool: &rayon::ThreadPool) -> Result<Computed, Failure> {
+/// Where the checkpoint stands while cells are delivered.
+struct Checkpointer<'a> {
+    out: &'a Path,
+    state: State,
+    summary: Table,
+    samples: Option<Table>,
+    spill: Spill,
+}
+
+impl Checkpointer<'_> {
+    /// Syncs the tables (and the unfinished cell's samples) and records them.
+    fn save(&mut self, next: u64, open: Option<(u64, &[SampleMetrics])>) -> anyhow::Result<()> {
+        (self.state.summary_bytes, self.state.summary_sha256) = self.summary.sync()?;
+        if let Some(s) = self.samples.as_mut() {
+            (self.state.samples_bytes, self.state.samples_sha256) = s.sync()?;
+        }
+        self.state.open = match open {
+            Some((cell, m)) if cell == next && !m.is_empty() => Some(self.spill.save(cell, m)?),
+            _ => None,
+        };
+        self.state.next_cell = next;
+        checkpoint::write(self.out, &self.state)
+    }
+}
+
+/// Computes the cells not yet in the tables, appending their rows to the checkpoint's
+/// tables and checkpointing about once a second; on a signal saves a final checkpoint
+/// and says how to resume.
+fn compute(
+    plan: &Plan,
+    pool: &rayon::ThreadPool,
+    signals: &Signals,
+    state: State,
+    open: Option<OpenCell>,
+) -> Result<Computed, Failure> {
     let (study, out, cells) = (&plan.study, &plan.out, &plan.cells);
     let partial = checkpoint::partial_dir(out);
     std::fs::create_dir_all(&partial)
-        .with_context(|| format!("cannot create the output directory {}", out.display()))?;
-
-    let cancel = Arc::new(AtomicBool::new(false));
-    let flag = Arc::clone(&cancel);
-    // A second handler cannot be installed (e.g. in tests); the sweep then simply runs.
-    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-
-    let mut state = plan.state.clone();
+        .with_context(|| format!("cannot create {}", partial.display()))?;
     // Killed while the finished tables were being moved to their final names: move them
-    // back and finish again (they are complete, so the final files were too).
+    // back and finish again (they are checked against the checkpoint as they open).
     if state.next_cell >= cells.end {
         for (name, wanted) in [("summary.csv", true), ("samples.csv", plan.want_samples)] {
             let (part, done) = (partial.join(name), out.join(name));
@@ -177,24 +433,47 @@ fn compute(plan: &Plan, pool: &rayon::ThreadPool) -> Result<Computed, Failure> {
             }
         }
     }
-    let mut summary = Table::open(
+    let damaged = |e: anyhow::Error| match e.downcast::<Damaged>() {
+        Ok(d) => Failure::input(format!(
+            "{} holds a checkpoint that cannot be resumed: {}; pass --force to start over",
+            out.display(),
+            d.0
+        )),
+        Err(e) => Failure::Runtime(e),
+    };
+    let summary = Table::open(
         partial.join("summary.csv"),
         state.summary_bytes,
+        &state.summary_sha256,
         &summary_header(study),
-    )?;
-    let mut samples = if plan.want_samples {
-        Some(Table::open(
-            partial.join("samples.csv"),
-            state.samples_bytes,
-            &samples_header(study),
-        )?)
+    )
+    .map_err(damaged)?;
+    let samples = if plan.want_samples {
+        Some(
+            Table::open(
+                partial.join("samples.csv"),
+                state.samples_bytes,
+                &state.samples_sha256,
+                &samples_header(study),
+            )
+            .map_err(damaged)?,
+        )
     } else {
         None
     };
-    let todo = state.next_cell..cells.end;
-    let todo_steps = (todo.end - todo.start) as f64
-        * study.samples_per_cell() as f64
-        * study.simulated_steps_per_sample() as f64;
+    let spill = Spill::open(out, state.open.as_ref()).map_err(damaged)?;
+    let resumed_at = state.next_cell;
+    let done_before = open.as_ref().map_or(0, |o| o.metrics.len() as u64);
+    let mut ck = Checkpointer {
+        out,
+        state,
+        summary,
+        samples,
+        spill,
+    };
+    let todo = resumed_at..cells.end;
+    let samples_computed = (todo.end - todo.start) * study.samples_per_cell() - done_before;
+    let todo_steps = samples_computed as f64 * study.simulated_steps_per_sample() as f64;
     let bar = progress::bar(todo_steps.min(u64::MAX as f64) as u64, plan.args.quiet);
     let isa = plan.args.isa.unwrap_or_else(Isa::detect);
     let progress = |s: u64| bar.inc(s);
@@ -203,7 +482,7 @@ fn compute(plan: &Plan, pool: &rayon::ThreadPool) -> Result<Computed, Failure> {
         samples_in_flight: env_number("ROLLCLI_SAMPLES_IN_FLIGHT")
             .filter(|&n: &usize| n > 0)
             .unwrap_or(DEFAULT_SAMPLES_IN_FLIGHT),
-        cancel: Some(&cancel),
+        cancel: Some(signals.flag()),
         progress: &progress,
         isa,
     };
@@ -211,36 +490,37 @@ fn compute(plan: &Plan, pool: &rayon::ThreadPool) -> Result<Computed, Failure> {
     let every = env_number("ROLLCLI_CHECKPOINT_SECONDS")
         .filter(|s: &f64| s.is_finite() && *s >= 0.0)
         .map_or(Duration::from_secs(1), Duration::from_secs_f64);
-    let save = |state: &mut State,
-                next: u64,
-                summary: &mut Table,
-                samples: &mut Option<Table>|
-     -> anyhow::Result<()> {
-        state.summary_bytes = summary.sync()?;
-        if let Some(s) = samples.as_mut() {
-            state.samples_bytes = s.sync()?;
-        }
-        state.next_cell = next;
-        checkpoint::write(out, state)
-    };
     let started = Instant::now();
     let mut last_checkpoint = Instant::now();
     let result = pool.install(|| {
         let prepare = |r: &CellResult| format_rows(study, r, plan.want_samples);
-        run_cells_prepared(
+        run_cells_checkpointed(
             study,
             todo.clone(),
             opts,
+            open,
+            PIECE_SECONDS,
             prepare,
-            |r, rows| -> anyhow::Result<()> {
-                let rows = rows.map_err(|e| anyhow!("cannot format cell {}: {e}", r.index))?;
-                summary.append(&rows.summary)?;
-                if let Some(s) = samples.as_mut() {
-                    s.append(&rows.samples)?;
-                }
-                if last_checkpoint.elapsed() >= every {
-                    save(&mut state, r.index + 1, &mut summary, &mut samples)?;
-                    last_checkpoint = Instant::now();
+            |d| -> anyhow::Result<()> {
+                match d {
+                    Delivery::Cell(r, rows) => {
+                        let rows =
+                            rows.map_err(|e| anyhow!("cannot format cell {}: {e}", r.index))?;
+                        ck.summary.append(&rows.summary)?;
+                        if let Some(s) = ck.samples.as_mut() {
+                            s.append(&rows.samples)?;
+                        }
+                        if last_checkpoint.elapsed() >= every {
+                            ck.save(r.index + 1, None)?;
+                            last_checkpoint = Instant::now();
+                        }
+                    }
+                    Delivery::Open { index, metrics } => {
+                        if last_checkpoint.elapsed() >= every {
+                            ck.save(index, Some((index, metrics)))?;
+                            last_checkpoint = Instant::now();
+                        }
+                    }
                 }
                 Ok(())
             },
@@ -249,21 +529,13 @@ fn compute(plan: &Plan, pool: &rayon::ThreadPool) -> Result<Computed, Failure> {
     let wall_seconds = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
     match result {
-        Ok(()) => save(&mut state, cells.end, &mut summary, &mut samples)?,
-        Err(SweepStop::Cancelled { next_cell }) => {
-            save(&mut state, next_cell, &mut summary, &mut samples)?;
-            eprintln!(
-                "interrupted after cell {} of {}; the finished cells are kept. Resume with:\n  rollcli sweep {} -o {} --resume{}",
+        Ok(()) => ck.save(cells.end, None)?,
+        Err(SweepStop::Cancelled { next_cell, open }) => {
+            ck.save(
                 next_cell,
-                cells.end,
-                plan.args.study.config.display(),
-                out.display(),
-                plan.args
-                    .shard
-                    .map(|(k, n)| format!(" --shard {k}/{n}"))
-                    .unwrap_or_default()
-            );
-            return Err(Failure::Interrupted);
+                open.as_ref().map(|o| (o.index, o.metrics.as_slice())),
+            )?;
+            return Err(interrupted(plan, signals, &format!("after cell {next_cell} of {}", cells.end)));
         }
         Err(SweepStop::Sink(e)) => return Err(Failure::Runtime(e)),
     }
@@ -271,25 +543,72 @@ fn compute(plan: &Plan, pool: &rayon::ThreadPool) -> Result<Computed, Failure> {
         wall_seconds,
         sample_steps: todo_steps,
         isa,
+        resumed_at,
+        samples_computed,
+        summary: ck.summary.sync()?,
+        samples: ck.samples.as_mut().map(Table::sync).transpose()?,
     })
 }
 
-/// Moves the complete tables to their final names, writes the MCAP and run.json, and
-/// removes the checkpoint.
-fn finish(plan: &Plan, pool: &rayon::ThreadPool, computed: Computed) -> Result<(), Failure> {
+/// Says how to resume, for the exit code of the signal.
+fn interrupted(plan: &Plan, signals: &Signals, when: &str) -> Failure {
+    let sig = signals.signal();
+    eprintln!(
+        "stopped by {} {when}; the finished work is kept. Resume with:\n  {}",
+        crate::signals::name(sig),
+        resume_command(plan)
+    );
+    Failure::Interrupted(sig)
+}
+
+/// Moves the complete tables to their final names, writes the MCAP and run.json (last,
+/// with every file's size and hash), and removes the checkpoint; a signal stops it
+/// between steps, the checkpoint kept.
+fn finish(
+    plan: &Plan,
+    pool: &rayon::ThreadPool,
+    signals: &Signals,
+    computed: Computed,
+) -> Result<(), Failure> {
     let (study, out) = (&plan.study, &plan.out);
+    let stop = |step: &str| -> Result<(), Failure> {
+        if signals.raised() {
+            Err(interrupted(plan, signals, &format!("while {step}")))
+        } else {
+            Ok(())
+        }
+    };
+    let interrupt_or = |e: anyhow::Error, step: &str| {
+        if e.downcast_ref::<Interrupted>().is_some() || signals.raised() {
+            interrupted(plan, signals, &format!("while {step}"))
+        } else {
+            Failure::Runtime(e)
+        }
+    };
+    stop("finishing")?;
     let partial = checkpoint::partial_dir(out);
-    let mut outputs = vec!["summary.csv".to_string()];
+    let record = |name: &str, (bytes, sha256): (u64, String)| FileRecord {
+        name: name.to_string(),
+        bytes,
+        sha256,
+    };
+    let mut files = vec![record("summary.csv", computed.summary.clone())];
     rename(&partial.join("summary.csv"), &out.join("summary.csv"))?;
-    if plan.want_samples {
+    if let Some(s) = &computed.samples {
         rename(&partial.join("samples.csv"), &out.join("samples.csv"))?;
-        outputs.push("samples.csv".into());
+        files.push(record("samples.csv", s.clone()));
     }
     let totals = read_totals(&out.join("summary.csv"))?;
+    stop("finishing")?;
     if plan.want_mcap {
-        write_worst(study, &out.join("trajectories.mcap"), &totals.worst, pool)?;
-        outputs.push("trajectories.mcap".into());
+        let path = out.join("trajectories.mcap");
+        write_worst(study, &path, &totals.worst, pool, Some(signals.flag()))
+            .map_err(|e| interrupt_or(e, "writing trajectories.mcap"))?;
+        let h = hash_file(&path, Some(signals.flag()))
+            .map_err(|e| interrupt_or(e, "hashing trajectories.mcap"))?;
+        files.push(record("trajectories.mcap", h));
     }
+    stop("finishing")?;
     let (k, n) = plan.shard;
     let mut info = RunInfo::new(
         "rollcli",
@@ -305,20 +624,32 @@ fn finish(plan: &Plan, pool: &rayon::ThreadPool, computed: Computed) -> Result<(
         first_cell: plan.cells.start,
         end_cell: plan.cells.end,
     });
-    info.resumed = plan.resumed;
+    info.resumed = computed.resumed_at > plan.cells.start || computed.samples_computed
+        < (plan.cells.end - plan.cells.start) * study.samples_per_cell();
+    info.cells_computed = plan.cells.end - computed.resumed_at;
+    info.samples_computed = computed.samples_computed;
     info.capsized = totals.capsized;
     info.diverged = totals.diverged;
     info.timed(computed.wall_seconds, computed.sample_steps);
     info.threads = pool.current_num_threads();
     info.isa = computed.isa.name().to_string();
-    info.outputs = outputs;
+    info.outputs = files.iter().map(|f| f.name.clone()).collect();
+    info.files = files;
     write_run(&out.join("run.json"), &info)?;
     std::fs::remove_dir_all(&partial)
         .with_context(|| format!("cannot remove {}", partial.display()))?;
     if !plan.args.quiet {
+        let resumed = if info.resumed {
+            format!(
+                " (resumed: {} cells were in the checkpoint)",
+                computed.resumed_at - plan.cells.start
+            )
+        } else {
+            String::new()
+        };
         eprintln!(
-            "{} cells x {} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads, {}); {} capsized; wrote {}",
-            plan.cells.end - plan.state.next_cell,
+            "{} cells x {} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads, {}){resumed}; {} capsized; wrote {}",
+            info.cells_computed,
             study.samples_per_cell(),
             study.run_steps(),
             computed.wall_seconds,

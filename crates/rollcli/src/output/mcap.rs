@@ -23,6 +23,7 @@
 use std::collections::{BTreeMap, HashSet};
 use std::io::{Seek, Write};
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use ::mcap::records::{MessageHeader, Metadata};
 use ::mcap::{WriteOptions, Writer};
@@ -33,6 +34,7 @@ use serde::Serialize;
 use serde_json::{Value, json};
 
 use super::{num, write_atomically};
+use crate::signals::Interrupted;
 
 /// Name of the MCAP metadata record that lists the runs.
 const METADATA_NAME: &str = "rollstab";
@@ -63,6 +65,15 @@ pub struct RecordedRun<'a> {
 /// `path`, when two runs share a cell, when a trajectory's columns differ in length or
 /// hold a non-finite value, or when writing fails.
 pub fn write_mcap(path: &Path, runs: &[RecordedRun<'_>]) -> anyhow::Result<()> {
+    write_mcap_stoppable(path, runs, None)
+}
+
+/// [`write_mcap`], ended early with an [`Interrupted`] error when `stop` is raised.
+fn write_mcap_stoppable(
+    path: &Path,
+    runs: &[RecordedRun<'_>],
+    stop: Option<&AtomicBool>,
+) -> anyhow::Result<()> {
     let mut cells = HashSet::new();
     for run in runs {
         if !cells.insert(run.cell) {
@@ -75,8 +86,13 @@ pub fn write_mcap(path: &Path, runs: &[RecordedRun<'_>]) -> anyhow::Result<()> {
         check_trajectory(run.trajectory)
             .with_context(|| format!("cannot write {}: cell {}", path.display(), run.cell))?;
     }
-    write_atomically(path, |w| write_runs(w, runs))
-        .with_context(|| format!("cannot write the MCAP file {}", path.display()))
+    write_atomically(path, |w| write_runs(w, runs, stop)).map_err(|e| {
+        if e.downcast_ref::<Interrupted>().is_some() {
+            e
+        } else {
+            e.context(format!("cannot write the MCAP file {}", path.display()))
+        }
+    })
 }
 
 /// Checks that every series has one entry per point and that every number is finite.
@@ -112,23 +128,35 @@ pub fn cell_axis_values(study: &Study, cell: u64) -> Vec<(&'static str, f64)> {
 }
 
 /// Re-simulates each cell's worst sample, (cell, sample) in `worst`, with recording on
-/// `pool`, and writes them to the MCAP file `path`.
+/// `pool`, and writes them to the MCAP file `path`. Raising `stop` ends it early with
+/// an [`Interrupted`] error, writing nothing.
 pub fn write_worst(
     study: &Study,
     path: &Path,
     worst: &[(u64, usize)],
     pool: &rayon::ThreadPool,
+    stop: Option<&AtomicBool>,
 ) -> anyhow::Result<()> {
     let every = study.spec().output.record_every;
+    let stopped = || stop.is_some_and(|s| s.load(Ordering::Relaxed));
     let recorded: Vec<_> = pool.install(|| {
         worst
             .par_iter()
             .map(|&(cell, i)| {
-                let p = study.cell_samples(cell).params[i];
-                record(study.kernel(), study.sim(), &p, every)
+                if stopped() {
+                    return None;
+                }
+                let p = study.cell_samples(cell).params.get(i).copied()?;
+                Some(record(study.kernel(), study.sim(), &p, every))
             })
             .collect()
     });
+    if stopped() {
+        return Err(Interrupted.into());
+    }
+    let Some(recorded) = recorded.into_iter().collect::<Option<Vec<_>>>() else {
+        bail!("cannot write {}: a worst sample index is outside its cell", path.display());
+    };
     let axes: Vec<_> = worst
         .iter()
         .map(|&(cell, _)| cell_axis_values(study, cell))
@@ -146,7 +174,7 @@ pub fn write_worst(
             trajectory: t,
         })
         .collect();
-    write_mcap(path, &runs)
+    write_mcap_stoppable(path, &runs, stop)
 }
 
 /// Simulated time in nanoseconds, the MCAP log and publish time.
@@ -370,7 +398,11 @@ fn runs_metadata(runs: &[RecordedRun<'_>]) -> anyhow::Result<Metadata> {
 
 /// Writes the whole MCAP file to `w` and finishes it (checking the error that a drop of
 /// the writer would swallow).
-fn write_runs<W: Write + Seek>(w: W, runs: &[RecordedRun<'_>]) -> anyhow::Result<()> {
+fn write_runs<W: Write + Seek>(
+    w: W,
+    runs: &[RecordedRun<'_>],
+    stop: Option<&AtomicBool>,
+) -> anyhow::Result<()> {
     let options = WriteOptions::new().compression(None).library(format!(
         "rollcli/{} ({})",
         env!("CARGO_PKG_VERSION"),
@@ -390,6 +422,14 @@ fn write_runs<W: Write + Seek>(w: W, runs: &[RecordedRun<'_>]) -> anyhow::Result
         .write_metadata(&runs_metadata(runs)?)
         .context("cannot write the MCAP metadata")?;
 
+    if runs.len() as u64 > crate::preflight::MCAP_MAX_CELLS {
+        bail!(
+            "{} runs need {} channels, more than one MCAP file holds ({})",
+            runs.len(),
+            runs.len() as u64 * crate::preflight::CHANNELS_PER_CELL,
+            crate::preflight::MCAP_MAX_CHANNELS
+        );
+    }
     let mut channels = Vec::with_capacity(runs.len());
     for run in runs {
         let md = channel_metadata(run)?;
@@ -403,6 +443,9 @@ fn write_runs<W: Write + Seek>(w: W, runs: &[RecordedRun<'_>]) -> anyhow::Result
     }
 
     for (run, ids) in runs.iter().zip(&channels) {
+        if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            return Err(Interrupted.into());
+        }
         let tr = run.trajectory;
         for i in 0..tr.len() {
             let time = nanos(tr.t[i]);

@@ -1,5 +1,6 @@
 //! Writers for a sweep's files. Each file is written to a temporary name in its
-//! directory and renamed when complete, so a file that exists is a whole file.
+//! directory (in a directory rollcli manages, in its `.rollcli/tmp/`) and renamed when
+//! complete, so a file that exists is a whole file.
 
 pub mod csv;
 pub mod json;
@@ -30,6 +31,10 @@ impl AtomicFile {
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         let prefix = format!(".{name}.");
+        // In a directory rollcli manages, temporary files go where the next run that
+        // takes the directory's lock removes what a killed one left.
+        let managed = dir.join(crate::outdir::META).join("tmp");
+        let dir = if managed.is_dir() { managed.as_path() } else { dir };
         let mut builder = tempfile::Builder::new();
         builder.prefix(&prefix).suffix(".partial");
         // An ordinary file (0644 less the umask), not tempfile's private 0600.

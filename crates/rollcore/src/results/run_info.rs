@@ -19,6 +19,18 @@ pub struct ShardInfo {
     pub end_cell: u64,
 }
 
+/// One file of a run, as `run.json` lists it: name, size and content hash, so that a
+/// reader can tell the files of this run from those of another.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FileRecord {
+    /// File name within the output directory.
+    pub name: String,
+    /// Size in bytes.
+    pub bytes: u64,
+    /// SHA-256 of the content, as 64 lowercase hex digits (what `sha256sum` prints).
+    pub sha256: String,
+}
+
 /// Metadata of a finished run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunInfo {
@@ -70,6 +82,17 @@ pub struct RunInfo {
     /// Files written beside this one.
     #[serde(default)]
     pub outputs: Vec<String>,
+    /// The files of this run beside this one, with sizes and content hashes (written
+    /// last, so it describes exactly the files of its run).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub files: Vec<FileRecord>,
+    /// Cells this process computed (fewer than the run's when it resumed a checkpoint;
+    /// a cell resumed from inside counts as computed).
+    #[serde(default)]
+    pub cells_computed: u64,
+    /// Samples this process simulated (those of a resumed checkpoint not included).
+    #[serde(default)]
+    pub samples_computed: u64,
 }
 
 impl RunInfo {
@@ -101,6 +124,9 @@ impl RunInfo {
             threads: 0,
             isa: String::new(),
             outputs: Vec::new(),
+            files: Vec::new(),
+            cells_computed: stop - start,
+            samples_computed: (stop - start) * study.samples_per_cell(),
         }
     }
 

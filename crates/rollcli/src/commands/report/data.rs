@@ -105,7 +105,7 @@ pub fn read_dir(dir: &Path) -> anyhow::Result<SweepDir> {
     }
     let summary_path = dir.join("summary.csv");
     if !summary_path.is_file() {
-        if dir.join(".partial").is_dir() {
+        if crate::checkpoint::partial_dir(dir).is_dir() {
             bail!(
                 "{} holds an unfinished sweep (no summary.csv yet, a checkpoint in .partial/); finish it with `rollcli sweep STUDY.toml -o {} --resume`",
                 dir.display(),

@@ -23,7 +23,7 @@ mod select;
 mod trajectories;
 mod units;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use serde_json::Value;
@@ -33,6 +33,7 @@ use self::figures::{Curve, Ecdf, Figure, Heatmap, Lines, Palette, Plot, Scale, T
 use self::select::Selection;
 use crate::cli::ReportArgs;
 use crate::failure::Failure;
+use crate::outdir::{self, Kind, OutDir};
 use crate::output::write_atomically;
 
 /// Extra summary statistics drawn as heatmaps when the summary has them.
@@ -51,21 +52,48 @@ struct Report {
 
 /// Runs `rollcli report`.
 pub fn run(o: &ReportArgs) -> Result<(), Failure> {
-    let sweep = data::read_dir(&o.dir).map_err(Failure::Input)?;
-    let sel = select::choose(&sweep.summary, o.x.as_deref(), o.y.as_deref(), &o.fix)
-        .map_err(Failure::Input)?;
-    let report = build(&sweep, &sel, usize::from(o.worst));
-    if !o.quiet {
-        for n in &report.notes {
-            eprintln!("note: {n}");
-        }
+    if let Some(p) = &o.output
+        && p.is_dir()
+    {
+        return Err(Failure::input(format!(
+            "-o {} is a directory; give the HTML file's name, e.g. -o {}",
+            p.display(),
+            p.join("report.html").display()
+        )));
     }
     let html_path = match (&o.output, &o.png) {
         (Some(p), _) => Some(p.clone()),
         (None, None) => Some(o.dir.join("report.html")),
         (None, Some(_)) => None,
     };
+    let sweep = data::read_dir(&o.dir).map_err(Failure::Input)?;
+    let sel = select::choose(&sweep.summary, o.x.as_deref(), o.y.as_deref(), &o.fix)
+        .map_err(Failure::Input)?;
+    // The directories written into, each under its lock, taken once the input is known
+    // good; the sweep's files are then checked against run.json under the lock. A
+    // directory rollcli does not manage, given with -o FILE, is the user's choice.
+    let mut locks: Vec<OutDir> = Vec::new();
+    if let Some(d) = html_path.as_ref().map(|p| parent_of(p))
+        && d.is_dir()
+        && (same_dir(&d, &o.dir) || d.join(outdir::META).is_dir())
+    {
+        locks.push(OutDir::lock(&d)?);
+    }
+    if let Some(run) = &sweep.run
+        && let Ok(info) = serde_json::from_value::<rollcore::RunInfo>(run.clone())
+    {
+        outdir::verify_run(&o.dir, &info).map_err(|why| {
+            Failure::input(format!("cannot report on {}: {why}", o.dir.display()))
+        })?;
+    }
+    let report = build(&sweep, &sel, usize::from(o.worst));
+    if !o.quiet {
+        for n in &report.notes {
+            eprintln!("note: {n}");
+        }
+    }
     if let Some(path) = &html_path {
+        claim(&mut locks, path)?;
         let svgs = report
             .figures
             .iter()
@@ -109,9 +137,13 @@ pub fn run(o: &ReportArgs) -> Result<(), Failure> {
     if let Some(dir) = &o.png {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the directory {}", dir.display()))?;
+        if !locks.iter().any(|l| same_dir(l.path(), dir)) {
+            locks.push(OutDir::lock(dir)?);
+        }
         for f in &report.figures {
             let bytes = f.png()?;
             let path = dir.join(format!("{}.png", f.id));
+            claim(&mut locks, &path)?;
             write_atomically(&path, |w| {
                 std::io::Write::write_all(w, &bytes)?;
                 Ok(())
@@ -125,6 +157,35 @@ pub fn run(o: &ReportArgs) -> Result<(), Failure> {
                 dir.display()
             );
         }
+    }
+    Ok(())
+}
+
+/// The directory a file is written into.
+fn parent_of(p: &Path) -> PathBuf {
+    p.parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf)
+}
+
+/// Whether two paths name the same existing directory.
+fn same_dir(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    }
+}
+
+/// Records `path` as a report's file in the locked directory that holds it (refusing
+/// to replace a file rollcli did not write there, or a sweep's).
+fn claim(locks: &mut [OutDir], path: &Path) -> Result<(), Failure> {
+    let dir = parent_of(path);
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if let Some(l) = locks.iter_mut().find(|l| same_dir(l.path(), &dir)) {
+        l.claim(&name, Kind::Report)?;
     }
     Ok(())
 }
