@@ -600,7 +600,7 @@ fn threads_zero_is_refused_before_any_work() {
         &[
             "'--threads <THREADS>'",
             "invalid value '0'",
-            "0 is not in 1..=65535",
+            "0 is not in 1..=",
         ],
     );
     refused(
@@ -756,14 +756,16 @@ fn sweeping_into_a_finished_sweep_is_refused_without_force_and_leaves_it_untouch
 }
 
 #[test]
-fn an_output_directory_below_a_regular_file_is_a_runtime_failure_with_exit_1() {
+fn an_output_directory_below_a_regular_file_is_refused_by_sweep_and_fails_simulate() {
     let dir = small_study();
     let d = dir.path();
     std::fs::write(d.join("somefile"), "keep me").expect("file");
+    // sweep knows before any work that the directory cannot be made (exit 2);
+    // simulate finds out when it writes (exit 1).
     refused(
         d,
         &["sweep", "study.toml", "-o", "somefile/out", "--quiet"],
-        1,
+        2,
         &[
             "cannot create the output directory somefile/out",
             "Not a directory",

@@ -293,7 +293,7 @@ fn a_directory_that_is_not_a_sweep_is_refused_with_exit_2() {
         stderr(&o)
     );
 
-    std::fs::create_dir_all(dir.path().join("half/.partial")).expect("dir");
+    std::fs::create_dir_all(dir.path().join("half/.rollcli/partial")).expect("dir");
     let o = report(dir.path(), &["half"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("unfinished sweep"), "{}", stderr(&o));
@@ -410,6 +410,9 @@ fn a_damaged_trajectory_file_is_a_note_not_a_failure() {
     let out = sweep(dir.path(), STUDY);
     let mcap = std::fs::read(out.join("trajectories.mcap")).expect("mcap");
     std::fs::write(out.join("trajectories.mcap"), &mcap[..mcap.len() / 2]).expect("cut");
+    // With its run.json the cut file would be refused as not the run's (tests/reliability.rs);
+    // without, the report shows what it can read.
+    std::fs::remove_file(out.join("run.json")).expect("rm");
     let o = report(dir.path(), &["s"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stderr(&o).contains("trajectories.mcap"), "{}", stderr(&o));

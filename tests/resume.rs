@@ -208,7 +208,7 @@ fn kill_9_at_random_moments_then_resume_gives_the_files_of_an_uninterrupted_run(
     }
     same_files(&d.join("clean"), &d.join("killed"));
     assert!(
-        !d.join("killed/.partial").exists(),
+        !d.join("killed/.rollcli/partial").exists(),
         "the checkpoint was not cleaned up"
     );
 }
@@ -233,7 +233,9 @@ fn sigint_stops_within_a_second_keeps_the_checkpoint_and_exits_130() {
     assert_eq!(o.status.code(), Some(130), "{err}");
     assert!(took < Duration::from_secs(1), "took {took:?} to stop");
     assert!(err.contains("--resume"), "{err}");
-    assert!(d.join("out/.partial/state.json").exists() && !d.join("out/summary.csv").exists());
+    assert!(
+        d.join("out/.rollcli/partial/state.json").exists() && !d.join("out/summary.csv").exists()
+    );
     // Without --resume or --force, an interrupted sweep is not overwritten.
     let o = rollcli(d, &["sweep", "study.toml", "--quiet", "-o", "out"]);
     assert_eq!(o.status.code(), Some(2));
@@ -294,12 +296,12 @@ impl Drop for Tmpfs {
 }
 
 #[test]
-fn a_full_or_read_only_disk_is_a_clear_runtime_error_and_leaves_no_final_file() {
+fn a_full_or_read_only_disk_is_refused_before_any_work_and_leaves_no_final_file() {
     let dir = tempfile::tempdir().expect("tmp");
     let d = dir.path();
     write_config(d, &SMALL.replace("samples = 12", "samples = 400"));
     for (opts, msg) in [
-        ("size=64k", "No space left on device"),
+        ("size=64k", "the outputs need about"),
         ("ro,size=1m", "Read-only file system"),
     ] {
         let mnt = d.join(format!("disk-{}", opts.len()));
@@ -318,22 +320,16 @@ fn a_full_or_read_only_disk_is_a_clear_runtime_error_and_leaves_no_final_file() 
             ],
         );
         let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{opts}: {err}");
+        assert_eq!(o.status.code(), Some(2), "{opts}: {err}");
         assert!(
             err.starts_with("error: ") && err.contains(msg),
             "{opts}: {err}"
         );
-        for f in [
-            "summary.csv",
-            "samples.csv",
-            "run.json",
-            "trajectories.mcap",
-        ] {
-            assert!(
-                !out.join(f).exists(),
-                "{opts}: {f} exists after a failed sweep"
-            );
-        }
+        assert!(
+            !out.exists(),
+            "{opts}: the refused sweep wrote {}",
+            out.display()
+        );
     }
 }
 
@@ -352,17 +348,34 @@ fn a_sweep_killed_while_moving_its_finished_tables_into_place_resumes_to_the_sam
         serde_json::from_slice(&std::fs::read(d.join("done/run.json")).expect("run.json"))
             .expect("json");
     let killed = d.join("killed");
-    std::fs::create_dir_all(killed.join(".partial")).expect("dirs");
     let len = |f: &str| {
         std::fs::metadata(d.join("done").join(f))
             .expect("file")
             .len()
     };
+    let sha = |f: &str| {
+        use sha2::{Digest, Sha256};
+        let bytes = std::fs::read(d.join("done").join(f)).expect("file");
+        Sha256::digest(&bytes)
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect::<String>()
+    };
     let state = serde_json::json!({
-        "config_hash": run["config_hash"], "shard": [0, 1], "samples": true,
-        "next_cell": run["cells"], "summary_bytes": len("summary.csv"), "samples_bytes": len("samples.csv"),
+        "config_hash": run["config_hash"], "shard": [0, 1], "samples": true, "trajectories": true,
+        "next_cell": run["cells"], "summary_bytes": len("summary.csv"), "summary_sha256": sha("summary.csv"),
+        "samples_bytes": len("samples.csv"), "samples_sha256": sha("samples.csv"), "open": null,
     });
-    std::fs::write(killed.join(".partial/state.json"), state.to_string()).expect("state");
+    std::fs::create_dir_all(killed.join(".rollcli/partial")).expect("dirs");
+    std::fs::write(
+        killed.join(".rollcli/partial/state.json"),
+        state.to_string(),
+    )
+    .expect("state");
+    let manifest = serde_json::json!({ "files": {
+        "summary.csv": "run", "samples.csv": "run", "trajectories.mcap": "run", "run.json": "run",
+    }});
+    std::fs::write(killed.join(".rollcli/manifest.json"), manifest.to_string()).expect("manifest");
     for f in ["summary.csv", "samples.csv"] {
         std::fs::copy(d.join("done").join(f), killed.join(f)).expect("copy");
     }
@@ -371,5 +384,5 @@ fn a_sweep_killed_while_moving_its_finished_tables_into_place_resumes_to_the_sam
         &["sweep", "study.toml", "--quiet", "-o", "killed", "--resume"],
     ));
     same_files(&d.join("done"), &killed);
-    assert!(killed.join("run.json").exists() && !killed.join(".partial").exists());
+    assert!(killed.join("run.json").exists() && !killed.join(".rollcli/partial").exists());
 }

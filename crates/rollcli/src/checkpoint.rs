@@ -162,9 +162,15 @@ pub struct Table {
 impl Table {
     /// Opens `path` cut back to its checkpointed `keep` bytes (checked against their
     /// hash), or fresh with `header`.
-    pub fn open(path: PathBuf, keep: u64, keep_sha: &str, header: &[String]) -> anyhow::Result<Self> {
+    pub fn open(
+        path: PathBuf,
+        keep: u64,
+        keep_sha: &str,
+        header: &[String],
+    ) -> anyhow::Result<Self> {
         let (file, hasher) = if keep == 0 {
-            let f = File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+            let f =
+                File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
             (f, Sha256::new())
         } else {
             open_checked(&path, keep, keep_sha)?
@@ -286,7 +292,12 @@ impl Spill {
 /// Reads the saved samples of the unfinished cell, checked against the checkpoint.
 pub fn read_open(out: &Path, o: &OpenState) -> anyhow::Result<OpenCell> {
     let path = partial_dir(out).join("open.bin");
-    let damaged = |why: String| Damaged(format!("{}: {why}: the checkpoint is damaged", path.display()));
+    let damaged = |why: String| {
+        Damaged(format!(
+            "{}: {why}: the checkpoint is damaged",
+            path.display()
+        ))
+    };
     let mut bytes = Vec::new();
     File::open(&path)
         .and_then(|f| f.take(o.bytes).read_to_end(&mut bytes))
@@ -392,7 +403,9 @@ fn decode(at: &mut &[u8]) -> Option<SampleMetrics> {
         }
     }
     fn num(at: &mut &[u8]) -> Option<f64> {
-        Some(f64::from_bits(u64::from_le_bytes(take(at, 8)?.try_into().ok()?)))
+        Some(f64::from_bits(u64::from_le_bytes(
+            take(at, 8)?.try_into().ok()?,
+        )))
     }
     fn opt(at: &mut &[u8]) -> Option<Option<f64>> {
         let some = flag(at)?;
@@ -465,7 +478,8 @@ mod tests {
 
     #[test]
     fn saved_samples_read_back_bit_for_bit() {
-        let metrics: Vec<SampleMetrics> = (0..5).map(|k| sample(k as f64 * 0.7, k % 2 == 1)).collect();
+        let metrics: Vec<SampleMetrics> =
+            (0..5).map(|k| sample(k as f64 * 0.7, k % 2 == 1)).collect();
         let mut bytes = Vec::new();
         for m in &metrics {
             let before = bytes.len();
@@ -473,7 +487,10 @@ mod tests {
             assert_eq!(bytes.len() - before, RECORD);
         }
         let mut at = &bytes[..];
-        let back: Vec<SampleMetrics> = std::iter::from_fn(|| (!at.is_empty()).then(|| decode(&mut at))).map(|m| m.expect("decodes")).collect();
+        let back: Vec<SampleMetrics> =
+            std::iter::from_fn(|| (!at.is_empty()).then(|| decode(&mut at)))
+                .map(|m| m.expect("decodes"))
+                .collect();
         // PartialEq on f64 would call -0.0 == 0.0: compare the bits of every field.
         assert_eq!(format!("{back:?}"), format!("{metrics:?}"));
         assert_eq!(back[0].rms_alpha.to_bits(), (-0.0f64).to_bits());

@@ -43,7 +43,8 @@ fn main() -> ExitCode {
     };
     // Every message is tidied: control characters escaped, no line longer than a
     // terminal can take in (a path or value quoted from the input may be huge).
-    let say = |e: &anyhow::Error| eprintln!("error: {}", rollcore::studyfile::tidy(&format!("{e:#}")));
+    let say =
+        |e: &anyhow::Error| eprintln!("error: {}", rollcore::studyfile::tidy(&format!("{e:#}")));
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Input(e)) => {

@@ -67,16 +67,11 @@ pub fn some_names<'a>(names: impl IntoIterator<Item = &'a String>, n: usize) -> 
 /// not a dangling link), and surveys it without writing.
 pub fn survey(dir: &Path) -> Result<Survey, Failure> {
     match std::fs::symlink_metadata(dir) {
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+        // Not there (or below a file): the writability check says what is wrong.
+        Err(_) => {
             return Ok(Survey {
                 foreign: BTreeSet::new(),
             });
-        }
-        Err(e) => {
-            return Err(Failure::input(format!(
-                "cannot use the output directory {}: {e}",
-                dir.display()
-            )));
         }
         Ok(m) if m.file_type().is_symlink() && !dir.exists() => {
             let target = std::fs::read_link(dir)
@@ -180,7 +175,11 @@ impl OutDir {
                 return Err(Failure::input(format!(
                     "{} is in use by another rollcli ({}); wait for it to finish, or write elsewhere with -o",
                     dir.display(),
-                    if who.is_empty() { "holder unknown" } else { who }
+                    if who.is_empty() {
+                        "holder unknown"
+                    } else {
+                        who
+                    }
                 )));
             }
             Err(TryLockError::Error(e)) => {
@@ -297,7 +296,10 @@ fn kind_word(k: Kind) -> &'static str {
 }
 
 /// SHA-256 of a file's content and its size; stops early when `stop` is raised.
-pub fn hash_file(path: &Path, stop: Option<&std::sync::atomic::AtomicBool>) -> anyhow::Result<(u64, String)> {
+pub fn hash_file(
+    path: &Path,
+    stop: Option<&std::sync::atomic::AtomicBool>,
+) -> anyhow::Result<(u64, String)> {
     let mut f = File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut h = Sha256::new();
     let mut buf = vec![0u8; 1 << 20];

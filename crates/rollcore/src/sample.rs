@@ -174,7 +174,7 @@ impl SimSettings {
                 self.duration,
                 format!(
                     "at most 1e12 steps per sample (duration / dt = {steps:e} with dt = {})",
-                    self.dt
+                    crate::error::short(self.dt)
                 ),
             ));
         }

@@ -245,7 +245,9 @@ fn run_pieces<T: Send, E: Send>(
             return None;
         }
         let mut flat_metrics = metrics.into_iter().flatten();
-        let open = (end.sample > 0).then(|| samples.last().map(Arc::clone)).flatten();
+        let open = (end.sample > 0)
+            .then(|| samples.last().map(Arc::clone))
+            .flatten();
         let segments = plan
             .iter()
             .zip(samples)
@@ -311,8 +313,7 @@ fn run_pieces<T: Send, E: Send>(
                     };
                     if metrics.len() as u64 >= per_cell {
                         metrics.truncate(per_cell as usize);
-                        let samples =
-                            Arc::try_unwrap(seg.samples).unwrap_or_else(|a| (*a).clone());
+                        let samples = Arc::try_unwrap(seg.samples).unwrap_or_else(|a| (*a).clone());
                         finished.push((seg.cell, samples, metrics));
                     } else {
                         open = Some((seg.cell, metrics));
@@ -460,10 +461,15 @@ mod tests {
 
     fn whole(study: &Study) -> Vec<CellResult> {
         let mut cells = Vec::new();
-        run_cells(study, 0..3, SweepOptions::default(), |r| -> Result<(), ()> {
-            cells.push(r);
-            Ok(())
-        })
+        run_cells(
+            study,
+            0..3,
+            SweepOptions::default(),
+            |r| -> Result<(), ()> {
+                cells.push(r);
+                Ok(())
+            },
+        )
         .expect("runs");
         cells
     }
@@ -480,16 +486,24 @@ mod tests {
             samples_in_flight: 1000,
             ..SweepOptions::default()
         };
-        run_cells_checkpointed(study, cells, opts, resume, 0.0, |_| (), |d| {
-            match d {
-                Delivery::Cell(r, ()) => done.push(r),
-                Delivery::Open { index, metrics } => open.push(OpenCell {
-                    index,
-                    metrics: metrics.to_vec(),
-                }),
-            }
-            Ok::<(), ()>(())
-        })
+        run_cells_checkpointed(
+            study,
+            cells,
+            opts,
+            resume,
+            0.0,
+            |_| (),
+            |d| {
+                match d {
+                    Delivery::Cell(r, ()) => done.push(r),
+                    Delivery::Open { index, metrics } => open.push(OpenCell {
+                        index,
+                        metrics: metrics.to_vec(),
+                    }),
+                }
+                Ok::<(), ()>(())
+            },
+        )
         .expect("runs");
         (done, open)
     }
@@ -503,7 +517,10 @@ mod tests {
         assert!(!open.is_empty(), "no piece ended inside a cell");
         assert_eq!(done.len(), 3);
         for (a, b) in done.iter().zip(&reference) {
-            assert_eq!((a.index, &a.metrics, &a.summary), (b.index, &b.metrics, &b.summary));
+            assert_eq!(
+                (a.index, &a.metrics, &a.summary),
+                (b.index, &b.metrics, &b.summary)
+            );
         }
         // Every snapshot is a prefix of its cell's samples.
         for o in &open {
@@ -524,7 +541,10 @@ mod tests {
             let (done, _) = in_pieces(&study, Some(resume), 1..3);
             assert_eq!(done.len(), 2);
             for (a, b) in done.iter().zip(&reference[1..]) {
-                assert_eq!((a.index, &a.metrics, &a.summary), (b.index, &b.metrics, &b.summary));
+                assert_eq!(
+                    (a.index, &a.metrics, &a.summary),
+                    (b.index, &b.metrics, &b.summary)
+                );
                 assert_eq!(a.samples.draws, b.samples.draws);
             }
         }
@@ -539,15 +559,26 @@ mod tests {
             ..SweepOptions::default()
         };
         let mut seen = 0;
-        let r = run_cells_checkpointed(&study, 0..3, opts, None, 0.0, |_| (), |d| {
-            if let Delivery::Open { metrics, .. } = d {
-                seen = metrics.len();
-                cancel.store(true, Ordering::Relaxed);
-            }
-            Ok::<(), ()>(())
-        });
+        let r = run_cells_checkpointed(
+            &study,
+            0..3,
+            opts,
+            None,
+            0.0,
+            |_| (),
+            |d| {
+                if let Delivery::Open { metrics, .. } = d {
+                    seen = metrics.len();
+                    cancel.store(true, Ordering::Relaxed);
+                }
+                Ok::<(), ()>(())
+            },
+        );
         match r {
-            Err(SweepStop::Cancelled { next_cell: 0, open: Some(o) }) => {
+            Err(SweepStop::Cancelled {
+                next_cell: 0,
+                open: Some(o),
+            }) => {
                 assert_eq!((o.index, o.metrics.len()), (0, seen));
             }
             other => panic!("expected a cancel inside cell 0, got {other:?}"),

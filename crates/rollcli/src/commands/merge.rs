@@ -40,9 +40,8 @@ fn read_part(dir: &Path) -> Result<Part, Failure> {
                 path.display()
             ))
         })?;
-    let info: RunInfo = serde_json::from_slice(&bytes).map_err(|e| {
-        Failure::input(format!("{}: not a rollcli run.json: {e}", path.display()))
-    })?;
+    let info: RunInfo = serde_json::from_slice(&bytes)
+        .map_err(|e| Failure::input(format!("{}: not a rollcli run.json: {e}", path.display())))?;
     let shard = info.shard.ok_or_else(|| {
         Failure::input(format!(
             "{}: not the run.json of a sweep (it names no shard)",

@@ -108,6 +108,16 @@ fn plan(a: SweepArgs) -> Result<Plan, Failure> {
     config::check_memory(&a.study.config, &study, want_mcap)?;
     preflight::check_mcap(&a.study.config, &study, want_mcap)?;
     preflight::check_writable(&out)?;
+    if !checkpoint::partial_dir(&out).exists() {
+        // A fresh run writes every output (a resume's are checked in `start`).
+        let size = preflight::estimate(
+            &study,
+            cells.end - cells.start,
+            want_samples,
+            want_mcap.then_some(cells.end - cells.start),
+        );
+        preflight::check_space(&out, &size)?;
+    }
     Ok(Plan {
         args: a,
         study,
@@ -353,9 +363,8 @@ fn already_complete(plan: &Plan, hash: &str) -> Result<(), Failure> {
             wanted
         )));
     }
-    verify_run(out, &info).map_err(|why| {
-        Failure::input(format!("{why}; pass --force to compute the sweep again"))
-    })?;
+    verify_run(out, &info)
+        .map_err(|why| Failure::input(format!("{why}; pass --force to compute the sweep again")))?;
     if !plan.args.quiet {
         eprintln!(
             "{} already holds this sweep, complete ({} cells); nothing to do",
@@ -384,9 +393,29 @@ struct Computed {
     samples: Option<(u64, String)>,
 }
 
+/// A pause for the tests of signals (`ROLLCLI_TEST_PAUSE=checkpoint` or `finish`):
+/// after the first checkpoint, or before the MCAP is written, the sweep waits until a
+/// signal arrives, or the file named by `ROLLCLI_TEST_PAUSE_UNTIL` exists (at most a
+/// minute), so that a test can act at that moment without guessing how long the work
+/// takes.
+fn test_pause(at: &str, stop: &std::sync::atomic::AtomicBool) {
+    if std::env::var("ROLLCLI_TEST_PAUSE").is_ok_and(|v| v == at) {
+        let until = Instant::now() + Duration::from_secs(60);
+        let go = std::env::var_os("ROLLCLI_TEST_PAUSE_UNTIL").map(PathBuf::from);
+        while !stop.load(std::sync::atomic::Ordering::Relaxed)
+            && Instant::now() < until
+            && !go.as_ref().is_some_and(|g| g.exists())
+        {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
 /// Where the checkpoint stands while cells are delivered.
 struct Checkpointer<'a> {
     out: &'a Path,
+    stop: &'a std::sync::atomic::AtomicBool,
+    paused: bool,
     state: State,
     summary: Table,
     samples: Option<Table>,
@@ -405,7 +434,12 @@ impl Checkpointer<'_> {
             _ => None,
         };
         self.state.next_cell = next;
-        checkpoint::write(self.out, &self.state)
+        checkpoint::write(self.out, &self.state)?;
+        if !self.paused {
+            self.paused = true;
+            test_pause("checkpoint", self.stop);
+        }
+        Ok(())
     }
 }
 
@@ -466,6 +500,8 @@ fn compute(
     let done_before = open.as_ref().map_or(0, |o| o.metrics.len() as u64);
     let mut ck = Checkpointer {
         out,
+        stop: signals.flag(),
+        paused: false,
         state,
         summary,
         samples,
@@ -535,7 +571,11 @@ fn compute(
                 next_cell,
                 open.as_ref().map(|o| (o.index, o.metrics.as_slice())),
             )?;
-            return Err(interrupted(plan, signals, &format!("after cell {next_cell} of {}", cells.end)));
+            return Err(interrupted(
+                plan,
+                signals,
+                &format!("after cell {next_cell} of {}", cells.end),
+            ));
         }
         Err(SweepStop::Sink(e)) => return Err(Failure::Runtime(e)),
     }
@@ -599,6 +639,7 @@ fn finish(
         files.push(record("samples.csv", s.clone()));
     }
     let totals = read_totals(&out.join("summary.csv"))?;
+    test_pause("finish", signals.flag());
     stop("finishing")?;
     if plan.want_mcap {
         let path = out.join("trajectories.mcap");
@@ -624,8 +665,9 @@ fn finish(
         first_cell: plan.cells.start,
         end_cell: plan.cells.end,
     });
-    info.resumed = computed.resumed_at > plan.cells.start || computed.samples_computed
-        < (plan.cells.end - plan.cells.start) * study.samples_per_cell();
+    info.resumed = computed.resumed_at > plan.cells.start
+        || computed.samples_computed
+            < (plan.cells.end - plan.cells.start) * study.samples_per_cell();
     info.cells_computed = plan.cells.end - computed.resumed_at;
     info.samples_computed = computed.samples_computed;
     info.capsized = totals.capsized;
@@ -640,8 +682,10 @@ fn finish(
         .with_context(|| format!("cannot remove {}", partial.display()))?;
     if !plan.args.quiet {
         let resumed = if info.resumed {
+            let whole = plan.cells.end - plan.cells.start;
+            let left = whole * study.samples_per_cell() - computed.samples_computed;
             format!(
-                " (resumed: {} cells were in the checkpoint)",
+                " (resumed: {} of {whole} cells, {left} samples, came from the checkpoint)",
                 computed.resumed_at - plan.cells.start
             )
         } else {

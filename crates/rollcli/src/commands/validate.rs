@@ -56,8 +56,9 @@ pub fn run(a: ValidateArgs) -> Result<(), Failure> {
     println!("steps per sample:   {}", study.run_steps());
     println!("total sample-steps: {:.4e}", study.sample_steps());
     println!("memory needed:      about {mib:.1} MiB ({in_flight} samples in flight)");
-    let free = preflight::free_bytes(&out)
-        .map_or(String::new(), |f| format!("; {} free", preflight::bytes_text(f)));
+    let free = preflight::free_bytes(&out).map_or(String::new(), |f| {
+        format!("; {} free", preflight::bytes_text(f))
+    });
     println!(
         "output size:        about {} into {}{free}",
         preflight::bytes_text(size.total()),

@@ -155,7 +155,10 @@ pub fn write_worst(
         return Err(Interrupted.into());
     }
     let Some(recorded) = recorded.into_iter().collect::<Option<Vec<_>>>() else {
-        bail!("cannot write {}: a worst sample index is outside its cell", path.display());
+        bail!(
+            "cannot write {}: a worst sample index is outside its cell",
+            path.display()
+        );
     };
     let axes: Vec<_> = worst
         .iter()

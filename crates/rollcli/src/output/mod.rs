@@ -34,7 +34,11 @@ impl AtomicFile {
         // In a directory rollcli manages, temporary files go where the next run that
         // takes the directory's lock removes what a killed one left.
         let managed = dir.join(crate::outdir::META).join("tmp");
-        let dir = if managed.is_dir() { managed.as_path() } else { dir };
+        let dir = if managed.is_dir() {
+            managed.as_path()
+        } else {
+            dir
+        };
         let mut builder = tempfile::Builder::new();
         builder.prefix(&prefix).suffix(".partial");
         // An ordinary file (0644 less the umask), not tempfile's private 0600.

@@ -23,11 +23,49 @@ pub fn spec_from_text(text: &str, what: &str) -> Result<StudySpec, String> {
         ));
     }
     // Deserializing straight from the text keeps line and column in every error.
-    toml::from_str(text).map_err(|e| toml_message(&e, text))
+    let spec = toml::from_str(text).map_err(|e| toml_message(&e, text));
+    if spec.is_err()
+        && let Ok(table) = toml::from_str::<toml::Table>(text)
+    {
+        one_table_sections(&table)?;
+    }
+    spec
+}
+
+/// The sections of a study that are one table each (`[[gains]]` is the list).
+const TABLE_SECTIONS: [&str; 9] = [
+    "sim",
+    "plant",
+    "wave",
+    "estimate",
+    "actuator",
+    "initial",
+    "controller",
+    "basin",
+    "output",
+];
+
+/// Refuses `[[sim]]` and its kind (an array of tables where one table belongs), which
+/// serde would report as a table given for the section's first number.
+fn one_table_sections(table: &toml::Table) -> Result<(), String> {
+    for key in TABLE_SECTIONS {
+        if let Some(toml::Value::Array(items)) = table.get(key) {
+            return Err(format!(
+                "`{key}` is an array{} but is one table: write [{key}], not [[{key}]]",
+                if items.iter().all(toml::Value::is_table) {
+                    " of tables"
+                } else {
+                    ""
+                }
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Reads a study from a TOML table.
 pub fn spec_from_table(table: toml::Table) -> Result<StudySpec, String> {
+    one_table_sections(&table)?;
     StudySpec::deserialize(toml::Value::Table(table)).map_err(|e| tidy(&plain(&e.to_string())))
 }
 
@@ -47,10 +85,15 @@ pub const MESSAGE_LINE_CHARS: usize = 240;
 /// of a hundred megabytes must not come back on stderr), serde's names of TOML types
 /// in TOML's words, and control characters escaped.
 fn toml_message(e: &toml::de::Error, text: &str) -> String {
-    let full = e.to_string();
+    let mut full = e.to_string();
     let Some(span) = e.span() else {
         return tidy(&plain(&full));
     };
+    // serde sees a TOML date-time as a table of one private key.
+    let spanned = text.get(span.clone()).unwrap_or("");
+    if spanned.starts_with(|c: char| c.is_ascii_digit()) {
+        full = full.replace("invalid type: map,", "invalid type: a date-time,");
+    }
     let start = span.start.min(text.len());
     let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
     let line_end = text[line_start..]
@@ -101,9 +144,18 @@ fn plain(message: &str) -> String {
             "invalid type: map, expected struct",
             "invalid type: a table (or a date-time), expected the table",
         )
-        .replace("invalid type: map, expected", "invalid type: a table or a date-time, expected")
-        .replace("invalid type: sequence, expected struct", "invalid type: an array (e.g. [[...]], an array of tables), expected the table")
-        .replace("invalid type: sequence, expected", "invalid type: an array, expected")
+        .replace(
+            "invalid type: map, expected",
+            "invalid type: a table or a date-time, expected",
+        )
+        .replace(
+            "invalid type: sequence, expected struct",
+            "invalid type: an array (e.g. [[...]], an array of tables), expected the table",
+        )
+        .replace(
+            "invalid type: sequence, expected",
+            "invalid type: an array, expected",
+        )
 }
 
 /// `s` with control characters (other than line breaks) written as `\u{..}` escapes.
@@ -143,7 +195,7 @@ pub fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), String> 
         .split_once('=')
         .ok_or_else(|| "expected key=value, e.g. wave.omega=0.8".to_string())?;
     let (key, value) = (key.trim(), value.trim());
-    let shown = tidy(value);
+    let shown = tidy(&value.replace('\n', "\\n").replace('\r', "\\r"));
     let parsed: toml::Table = toml::from_str(&format!("v = {value}")).map_err(|e| {
         let digits = value.strip_prefix(['-', '+']).unwrap_or(value).replace('_', "");
         if !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) {

@@ -104,14 +104,15 @@ pub fn read_dir(dir: &Path) -> anyhow::Result<SweepDir> {
         );
     }
     let summary_path = dir.join("summary.csv");
+    if crate::checkpoint::partial_dir(dir).is_dir() {
+        bail!(
+            "{} holds an unfinished sweep (a checkpoint in {}); finish it with `rollcli sweep STUDY.toml -o {} --resume`",
+            dir.display(),
+            crate::checkpoint::partial_dir(dir).display(),
+            dir.display()
+        );
+    }
     if !summary_path.is_file() {
-        if crate::checkpoint::partial_dir(dir).is_dir() {
-            bail!(
-                "{} holds an unfinished sweep (no summary.csv yet, a checkpoint in .partial/); finish it with `rollcli sweep STUDY.toml -o {} --resume`",
-                dir.display(),
-                dir.display()
-            );
-        }
         bail!(
             "{} is not a sweep's output directory: it has no summary.csv (make one with `rollcli sweep STUDY.toml -o {}`)",
             dir.display(),
