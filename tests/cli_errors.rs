@@ -702,6 +702,10 @@ fn simulate_with_every_zero_is_refused() {
 fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut files = BTreeMap::new();
     for e in std::fs::read_dir(dir).expect("dir").filter_map(|e| e.ok()) {
+        // rollcli's own folder (its lock and records), not an output.
+        if e.file_name() == ".rollcli" {
+            continue;
+        }
         files.insert(
             e.file_name().to_string_lossy().into_owned(),
             std::fs::read(e.path()).expect("file"),

@@ -1026,6 +1026,19 @@ fn the_messages_of_odd_input_say_what_is_wrong() {
         2,
         &["--set seed=3\\nsamples=99", "holds more than one value"],
     );
+    // A control character in a key is escaped, never printed raw.
+    write_config(
+        d,
+        &SMALL.replace("[plant]\n", "[plant]\n\"a\u{1b}[31m\" = 1\n"),
+    );
+    let e = expect(
+        d,
+        &["validate", "study.toml"],
+        2,
+        &["TOML parse error at line", "\\u{1b}[31m"],
+    );
+    assert!(!e.contains('\u{1b}'), "{e}");
+    write_config(d, SMALL);
     // A dangling symbolic link as -o.
     std::os::unix::fs::symlink(d.join("nowhere/at/all"), d.join("link")).expect("link");
     expect(

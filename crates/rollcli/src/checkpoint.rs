@@ -83,7 +83,8 @@ pub fn empty_sha256() -> String {
 /// read as one).
 pub fn read(out: &Path) -> anyhow::Result<Option<State>> {
     let path = partial_dir(out).join("state.json");
-    if !partial_dir(out).exists() {
+    // No state.json: killed before the first checkpoint, which had nothing to keep.
+    if !path.exists() && std::fs::symlink_metadata(&path).is_err() {
         return Ok(None);
     }
     let mut text = String::new();

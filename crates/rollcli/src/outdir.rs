@@ -325,10 +325,10 @@ pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// Checks the files that `run.json` lists against the directory: each present with its
-/// size and hash, and no other file of a run beside them. The error says which file
-/// does not belong.
-pub fn verify_run(dir: &Path, info: &rollcore::RunInfo) -> Result<(), String> {
+/// Checks the files that `run.json` lists against the directory: each present (unless
+/// `allow_missing`) with its size and hash, and no other file of a run beside them. The
+/// error says which file does not belong.
+pub fn verify_run(dir: &Path, info: &rollcore::RunInfo, allow_missing: bool) -> Result<(), String> {
     if info.files.is_empty() {
         return Err(format!(
             "{}/run.json lists no files with hashes (an older rollcli wrote it), so its files cannot be told from another run's; sweep again",
@@ -337,6 +337,9 @@ pub fn verify_run(dir: &Path, info: &rollcore::RunInfo) -> Result<(), String> {
     }
     for f in &info.files {
         let path = dir.join(&f.name);
+        if allow_missing && !path.exists() {
+            continue;
+        }
         match hash_file(&path, None) {
             Err(e) => return Err(format!("{e:#}: run.json lists it")),
             Ok((bytes, sha)) if bytes != f.bytes || sha != f.sha256 => {

@@ -242,7 +242,10 @@ fn check_part(study: &Study, p: &Part, tables: &[&str]) -> Result<(), Failure> {
             cells.end
         )));
     }
-    verify_run(&p.dir, &p.info).map_err(damaged)?;
+    // A part of an older rollcli lists no hashes; the checks below still apply to it.
+    if !p.info.files.is_empty() {
+        verify_run(&p.dir, &p.info, false).map_err(damaged)?;
+    }
     let n = cells.end - cells.start;
     for table in tables {
         let (header, rows) = if *table == "summary.csv" {

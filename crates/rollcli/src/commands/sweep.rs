@@ -352,18 +352,26 @@ fn already_complete(plan: &Plan, hash: &str) -> Result<(), Failure> {
     let shard = info.shard.map(|s| (s.index, s.count));
     let mut wanted: Vec<&str> = run_files(plan);
     wanted.retain(|f| *f != "run.json");
-    if info.config_hash != hash || shard != Some(plan.shard) || info.outputs != wanted {
+    let differs = if info.config_hash != hash {
+        format!(
+            "of a different study (config hash {} there, {hash} here)",
+            info.config_hash
+        )
+    } else if shard != Some(plan.shard) {
+        let (k, n) = shard.unwrap_or((0, 1));
+        format!("of shard {k}/{n}")
+    } else if info.outputs != wanted {
+        format!("with the files {}", info.outputs.join(", "))
+    } else {
+        String::new()
+    };
+    if !differs.is_empty() {
         return Err(Failure::input(format!(
-            "{} holds a finished sweep, but not this one (config hash {}, shard {:?}, files {:?}; this sweep: {hash}, {:?}, {:?}); pass --force to replace it or -o to choose another directory",
-            out.display(),
-            info.config_hash,
-            shard,
-            info.outputs,
-            plan.shard,
-            wanted
+            "{} holds a finished sweep, but not this one: it is {differs}; pass --force to replace it or -o to choose another directory",
+            out.display()
         )));
     }
-    verify_run(out, &info)
+    verify_run(out, &info, false)
         .map_err(|why| Failure::input(format!("{why}; pass --force to compute the sweep again")))?;
     if !plan.args.quiet {
         eprintln!(

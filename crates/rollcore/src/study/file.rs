@@ -78,8 +78,8 @@ pub fn table_from_text(text: &str) -> Result<toml::Table, String> {
 const EXCERPT_CHARS: usize = 80;
 
 /// Characters of any line of a message; longer lines (a huge value or key quoted by
-/// the parser) are cut.
-pub const MESSAGE_LINE_CHARS: usize = 240;
+/// the parser) are cut. The longest of rollstab's own messages are a few hundred.
+pub const MESSAGE_LINE_CHARS: usize = 1000;
 
 /// toml's message, with the offending line cut to an excerpt around the error (a line
 /// of a hundred megabytes must not come back on stderr), serde's names of TOML types
@@ -91,9 +91,12 @@ fn toml_message(e: &toml::de::Error, text: &str) -> String {
     };
     // serde sees a TOML date-time as a table of one private key.
     let spanned = text.get(span.clone()).unwrap_or("");
-    if spanned.starts_with(|c: char| c.is_ascii_digit()) {
-        full = full.replace("invalid type: map,", "invalid type: a date-time,");
-    }
+    let what = if spanned.starts_with(|c: char| c.is_ascii_digit()) {
+        "a date-time"
+    } else {
+        "a table"
+    };
+    full = full.replace("invalid type: map,", &format!("invalid type: {what},"));
     let start = span.start.min(text.len());
     let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
     let line_end = text[line_start..]

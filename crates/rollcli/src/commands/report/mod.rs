@@ -81,8 +81,9 @@ pub fn run(o: &ReportArgs) -> Result<(), Failure> {
     }
     if let Some(run) = &sweep.run
         && let Ok(info) = serde_json::from_value::<rollcore::RunInfo>(run.clone())
+        && !info.files.is_empty()
     {
-        outdir::verify_run(&o.dir, &info).map_err(|why| {
+        outdir::verify_run(&o.dir, &info, true).map_err(|why| {
             Failure::input(format!("cannot report on {}: {why}", o.dir.display()))
         })?;
     }
@@ -137,7 +138,9 @@ pub fn run(o: &ReportArgs) -> Result<(), Failure> {
     if let Some(dir) = &o.png {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the directory {}", dir.display()))?;
-        if !locks.iter().any(|l| same_dir(l.path(), dir)) {
+        // A directory rollcli manages (the sweep's) is locked; any other is the
+        // user's choice for the figures, whose files of the same names are replaced.
+        if dir.join(outdir::META).is_dir() && !locks.iter().any(|l| same_dir(l.path(), dir)) {
             locks.push(OutDir::lock(dir)?);
         }
         for f in &report.figures {
