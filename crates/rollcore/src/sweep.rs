@@ -49,6 +49,9 @@ pub struct OpenCell {
 }
 
 /// What [`run_cells_checkpointed`] hands its sink, in order.
+// Moved once per cell into the sink: boxing the large variant would only add an
+// allocation per cell.
+#[allow(clippy::large_enum_variant)]
 pub enum Delivery<'a, T> {
     /// A finished cell, with what `prepare` made of it.
     Cell(CellResult, T),
