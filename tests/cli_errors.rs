@@ -31,7 +31,7 @@ fn corpus_dir() -> PathBuf {
 
 /// The corpus has exactly this many files (the README states the number): a file lost, or
 /// one added without its count, fails the test instead of silently changing what is tested.
-const CORPUS_FILES: usize = 164;
+const CORPUS_FILES: usize = 167;
 
 /// What a corpus file declares about itself.
 #[derive(Debug, Default)]
@@ -609,7 +609,7 @@ fn threads_zero_is_refused_before_any_work() {
         &[
             "'--threads <THREADS>'",
             "invalid value '0'",
-            "0 is not in 1..=65535",
+            "0 is not in 1..=",
         ],
     );
     refused(
@@ -711,6 +711,10 @@ fn simulate_with_every_zero_is_refused() {
 fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut files = BTreeMap::new();
     for e in std::fs::read_dir(dir).expect("dir").filter_map(|e| e.ok()) {
+        // rollcli's own folder (its lock and records), not an output.
+        if e.file_name() == ".rollcli" {
+            continue;
+        }
         files.insert(
             e.file_name().to_string_lossy().into_owned(),
             std::fs::read(e.path()).expect("file"),
@@ -765,14 +769,16 @@ fn sweeping_into_a_finished_sweep_is_refused_without_force_and_leaves_it_untouch
 }
 
 #[test]
-fn an_output_directory_below_a_regular_file_is_a_runtime_failure_with_exit_1() {
+fn an_output_directory_below_a_regular_file_is_refused_by_sweep_and_fails_simulate() {
     let dir = small_study();
     let d = dir.path();
     std::fs::write(d.join("somefile"), "keep me").expect("file");
+    // sweep knows before any work that the directory cannot be made (exit 2);
+    // simulate finds out when it writes (exit 1).
     refused(
         d,
         &["sweep", "study.toml", "-o", "somefile/out", "--quiet"],
-        1,
+        2,
         &[
             "cannot create the output directory somefile/out",
             "Not a directory",

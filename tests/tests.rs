@@ -9,6 +9,7 @@ mod literature;
 mod oracles;
 mod props;
 mod readme;
+mod reliability;
 mod report;
 mod resume;
 mod support;

@@ -90,7 +90,7 @@ pub use model::plant::{EscapePlant, INITIAL_LIMIT, InitialState};
 pub use model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaState, Spectrum};
 pub use model::wave::{RegularWave, WaveKind};
 pub use results::CellResult;
-pub use results::run_info::{RunInfo, ShardInfo};
+pub use results::run_info::{FileRecord, RunInfo, ShardInfo};
 pub use results::stats::{CellSummary, OffSummary};
 pub use results::trajectory::{Series, TRAJECTORY_COLUMNS, Trajectory, record};
 pub use rng::{Purpose, Stream, philox4x32_10};
@@ -104,8 +104,9 @@ pub use study::{
     PlantSpec, SimSpec, Study, StudySpec, WaveSpec,
 };
 pub use sweep::{
-    DEFAULT_SAMPLES_IN_FLIGHT, MemoryEstimate, SweepOptions, SweepStop, available_memory,
-    bytes_per_sample, memory_estimate, memory_shortfall, run_cells, run_cells_prepared,
+    DEFAULT_SAMPLES_IN_FLIGHT, Delivery, MemoryEstimate, OpenCell, SweepOptions, SweepStop,
+    available_memory, bytes_per_sample, memory_estimate, memory_shortfall, run_cells,
+    run_cells_checkpointed, run_cells_prepared,
 };
 
 /// The output tables: every column of `summary.csv` and `samples.csv`, defined once.
