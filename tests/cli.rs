@@ -44,12 +44,21 @@ fn sweep_writes_summary_samples_run_and_trajectories() {
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    // rollcli's own folder stays (its lock and manifest); nothing else hidden, and no
+    // checkpoint or temporary file inside it.
     let leftovers: Vec<_> = std::fs::read_dir(&out)
         .expect("dir")
         .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.') && n != ".rollcli")
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+    let meta = out.join(".rollcli");
+    assert!(!meta.join("partial").exists(), "the checkpoint is left");
+    let tmp: Vec<_> = std::fs::read_dir(meta.join("tmp"))
+        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name()).collect())
+        .unwrap_or_default();
+    assert!(tmp.is_empty(), "temporary files left: {tmp:?}");
     let (h, rows) = read_csv(&out.join("summary.csv"));
     assert_eq!(rows.len(), 4);
     assert_eq!(&h[..3], ["cell", "gains", "wave.amplitude"]);

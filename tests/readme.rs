@@ -500,7 +500,10 @@ fn the_memory_validate_prints_is_about_what_a_sweep_takes_whatever_the_cells() {
     let base = sweep("base", "2");
     write_config(d, &study("amplitude = [0.0, 0.3]"));
     let (figure, in_flight) = validate_memory(d);
-    assert_eq!(in_flight, 65536, "one cell in flight");
+    assert_eq!(
+        in_flight, 131072,
+        "two cells in flight: one computed while the previous is written"
+    );
     let few = [sweep("a1", "1"), sweep("a2", "2")];
     // Ten times the cells: the same figure, and the same memory.
     write_config(
@@ -538,12 +541,14 @@ fn the_memory_validate_prints_is_about_what_a_sweep_takes_whatever_the_cells() {
         );
     }
     // Bounded by the cells in flight, not by the study: memory that grew with the cells
-    // would take ten times the figure more for ten times the cells. The allocator reuses
-    // the freed chunks of cells only approximately (measured: up to a fifth of the figure
-    // more over hundreds of cells), so half the figure is the bound.
+    // would take 36 more cells' samples, 18 times the figure (which counts two cells), for
+    // ten times the cells. The allocator reuses the freed chunks of cells only
+    // approximately, more so with two pieces in flight across the threads' arenas
+    // (measured: up to four fifths of the figure more, flat from 40 to 200 cells), so the
+    // figure itself is the bound, still 18 times below what growth with the cells gives.
     for (a, b) in few.iter().zip(&many) {
         assert!(
-            b - a <= 0.5 * need,
+            b - a <= need,
             "{:.1} MiB more for ten times the cells",
             mib(b - a)
         );

@@ -360,7 +360,8 @@ fn run_pieces<T: Send, E: Send>(
 /// Memory a sweep of `study` holds at once, for `samples_in_flight` (see [`run_cells`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MemoryEstimate {
-    /// Samples held at once (whole cells: a cell's exact quantiles need all its samples).
+    /// Samples held at once: two pieces of whole cells (a cell's exact quantiles need all
+    /// its samples), the one being computed and the one being written.
     pub samples_in_flight: f64,
     /// Bytes for them, including the per-cell worst-sample list of `trajectories`.
     pub bytes: f64,
@@ -386,7 +387,8 @@ pub fn memory_estimate(
     let per_cell = study.samples_per_cell() as f64;
     let total = per_cell * study.n_cells() as f64;
     let chunk_cells = (samples_in_flight as f64 / per_cell).floor().max(1.0);
-    let in_flight = (chunk_cells * per_cell).min(total);
+    // Two pieces at once: the next is computed while the previous one is written.
+    let in_flight = (2.0 * chunk_cells * per_cell).min(total);
     let worst = if trajectories {
         study.n_cells() as f64 * (16.0 + std::mem::size_of::<SampleMetrics>() as f64)
     } else {
