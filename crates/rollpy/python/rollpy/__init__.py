@@ -83,12 +83,29 @@ def _source(config: Config) -> Tuple[Any, Optional[str]]:
     )
 
 
+#: The largest study file read, as rollcli: a study is a few kilobytes of TOML, and
+#: ``/dev/zero`` or a log given by mistake must not be read until memory runs out.
+_MAX_STUDY_BYTES = 16 << 20
+
+
 def _read(path: str) -> str:
-    """The text of a study file (FileNotFoundError and other OSErrors pass through)."""
+    """The text of a study file of at most 16 MiB, with rollcli's messages
+    (FileNotFoundError and other OSErrors pass through)."""
+    with open(path, "rb") as f:
+        data = f.read(_MAX_STUDY_BYTES + 1)
+    if len(data) > _MAX_STUDY_BYTES:
+        e = ConfigError(
+            f"{path}: the file is larger than {_MAX_STUDY_BYTES >> 20} MiB; "
+            "a study file is a few kilobytes of TOML (see examples/)"
+        )
+        e.key, e.value, e.expected = None, None, "a study file of at most 16 MiB"
+        raise e
     try:
-        return Path(path).read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        e = ConfigError(f"cannot read the study file {path}: stream did not contain valid UTF-8")
+        return data.decode("utf-8")
+    except UnicodeDecodeError as u:
+        e = ConfigError(
+            f"cannot read the study file {path}: stream did not contain valid UTF-8 (at byte {u.start})"
+        )
         e.key, e.value, e.expected = None, None, "a UTF-8 text file"
         raise e from None
 
