@@ -295,6 +295,12 @@ fn run_pieces<T: Send, E: Send>(
         if let Some(target) = piece_seconds {
             let rate = piece.samples as f64 / piece.seconds.max(1e-6);
             budget = ((rate * target) as u64).clamp(smallest.min(in_flight), in_flight);
+            // Whole batches: a piece ending inside one would run its idle lanes for nothing
+            // (rounded down, so never above `samples_in_flight`).
+            let batch = BATCH as u64;
+            if budget >= batch {
+                budget = budget / batch * batch;
+            }
         }
         let (end, piece_open) = (piece.end, piece.open.clone());
         let (next, sunk) = rayon::join(
