@@ -15,7 +15,9 @@
 #
 # Environment: MUTANTS_SHARD (k/n, default all), MUTANTS_FILE (a glob, default all of
 # rollcore), MUTANTS_JOBS (parallel builds, default 1: each build already uses every
-# core), MUTANTS_OUT (default target/mutants). Results: $MUTANTS_OUT/mutants.out/
+# core), MUTANTS_OUT (default target/mutants), MUTANTS_TIMEOUT (seconds per test run,
+# default 600), MUTANTS_IN_PLACE=1 (mutate this checkout, restored after each mutant,
+# instead of a copy). Results: $MUTANTS_OUT/mutants.out/
 # (caught.txt, missed.txt, unviable.txt, timeout.txt, outcomes.json). The script prints
 # the four counts and exits 1 when a missed mutant is not listed as equivalent.
 set -euo pipefail
@@ -27,8 +29,16 @@ fi
 
 out="${MUTANTS_OUT:-target/mutants}"
 mkdir -p "$out"
-args=(--package rollcore --test-package rollcore --test-package rollcli
+# The integration tests take about 80 s on 2 cores: the timeout is set, not derived from
+# a baseline that cargo-mutants runs on rollcore's unit tests alone.
+args=(--package rollcore --test-package rollcore,rollcli
+  --timeout "${MUTANTS_TIMEOUT:-600}" --build-timeout 1800
   --jobs "${MUTANTS_JOBS:-1}" --output "$out")
+if [ "${MUTANTS_IN_PLACE:-0}" = 1 ]; then
+  # Mutates this checkout (restored after each mutant) and keeps its target directory
+  # warm; use it in a checkout of its own.
+  args+=(--in-place)
+fi
 if [ -n "${MUTANTS_SHARD:-}" ]; then
   args+=(--shard "$MUTANTS_SHARD" --sharding round-robin)
 fi
