@@ -32,12 +32,13 @@ mkdir -p "$out"
 # The integration tests take about 80 s on 2 cores: the timeout is set, not derived from
 # a baseline that cargo-mutants runs on rollcore's unit tests alone.
 args=(--package rollcore --test-package rollcore,rollcli
-  --timeout "${MUTANTS_TIMEOUT:-600}" --build-timeout 1800
-  --jobs "${MUTANTS_JOBS:-1}" --output "$out")
+  --timeout "${MUTANTS_TIMEOUT:-600}" --build-timeout 1800 --output "$out")
 if [ "${MUTANTS_IN_PLACE:-0}" = 1 ]; then
   # Mutates this checkout (restored after each mutant) and keeps its target directory
-  # warm; use it in a checkout of its own.
+  # warm; use it in a checkout of its own. One mutant at a time.
   args+=(--in-place)
+else
+  args+=(--jobs "${MUTANTS_JOBS:-1}")
 fi
 if [ -n "${MUTANTS_SHARD:-}" ]; then
   args+=(--shard "$MUTANTS_SHARD" --sharding round-robin)
