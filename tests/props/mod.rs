@@ -85,7 +85,7 @@ fn sim_strategy() -> impl Strategy<Value = SimSettings> {
                     settling_dwell,
                     capsize_threshold,
                     control,
-                    model: Default::default(),
+                    ..SimSettings::new(dt, duration)
                 },
             )
         })

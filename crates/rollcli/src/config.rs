@@ -139,7 +139,7 @@ k2 = 3
             ],
         )
         .unwrap();
-        assert_eq!(s.wave.omega, rollcore::Param::List(vec![0.6, 0.8]));
+        assert_eq!(s.wave.omega, Some(rollcore::Param::List(vec![0.6, 0.8])));
         assert_eq!(s.gains[0].k1, 4.0);
         assert_eq!(s.samples, 9);
         assert_eq!(s.sim.control_period, Some(0.01));

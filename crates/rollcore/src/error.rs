@@ -40,6 +40,14 @@ pub enum ParamError {
         /// Which of the two conditions fails.
         reason: String,
     },
+    /// A key the study needs, absent.
+    #[error("{name} is missing: expected {expected}")]
+    Missing {
+        /// Dotted name of the parameter.
+        name: String,
+        /// What to give.
+        expected: String,
+    },
     /// A time step that does not divide a required interval.
     #[error("{name} = {value} must be a whole multiple of dt = {dt}")]
     NotMultipleOfStep {
@@ -101,7 +109,19 @@ impl ParamError {
                 value,
                 dt,
             },
+            Self::Missing { name, expected } => Self::Missing {
+                name: format!("{prefix}{name}"),
+                expected,
+            },
             other => other,
+        }
+    }
+
+    /// Shorthand for [`ParamError::Missing`].
+    pub fn missing(name: impl Into<String>, expected: impl Into<String>) -> Self {
+        Self::Missing {
+            name: name.into(),
+            expected: expected.into(),
         }
     }
 

@@ -17,10 +17,12 @@
 //! - the study (`study/`): [`Study`], grid cells × Monte Carlo samples with
 //!   counter-based draws, validated from a [`StudySpec`] (a TOML file, see
 //!   [`studyfile`]) against the table of parameters ([`params`]);
-//! - the results (`results/`): per-cell statistics ([`CellSummary`]), the output tables
-//!   ([`columns`]), recorded trajectories ([`record`]) and run metadata ([`RunInfo`]);
-//! - the sweep (`sweep.rs`): [`run_cells`], a study run in parallel, cells handed over
-//!   in order.
+//! - the results (`results/`): per-cell statistics ([`CellSummary`]) with exact
+//!   intervals ([`intervals`]), exposure mode's rates ([`ExposureSummary`]) and the
+//!   sequential sampling rule ([`SamplingRule`]), the output tables ([`columns`]),
+//!   recorded trajectories ([`record`]) and run metadata ([`RunInfo`]);
+//! - the sweep (`sweep.rs`, `sequential.rs`): [`run_cells`], a study run in parallel
+//!   (cells with a sequential rule block by block), cells handed over in order.
 //!
 //! The crate writes no files and prints nothing.
 //!
@@ -73,35 +75,43 @@ mod model;
 mod results;
 mod rng;
 mod sample;
+mod sequential;
 mod study;
 mod sweep;
 
 pub use dist::{Distribution, U_MAX, U_MIN, normal_cdf, normal_quantile};
 pub use error::ParamError;
 pub use kernel::{
-    DIVERGENCE_LIMIT, Derivative, Isa, Kernel, NoObserver, Observer, OffMetrics, PointLanes,
-    SampleMetrics, State, rk4_step, simulate,
+    DIVERGENCE_LIMIT, Derivative, ExposureMetrics, Isa, Kernel, NoObserver, Observer, OffMetrics,
+    PointLanes, SampleMetrics, State, kick, kick_rk4_kick, rk4_step, simulate,
 };
 pub use lane::{Bools, F64s, F64x4, F64x8, Lane, Mask};
 pub use model::actuator::{ActuatorResponse, MAX_TORQUE, UnbalancedMassActuator, saturate};
 pub use model::actuator_dynamics::{ActuatorLimits, ActuatorModel};
 pub use model::controller::{ControlMode, Gains, Law, Measurement, paper_law};
+pub use model::markov_sea::{
+    DEFAULT_FILTER_ORDER, FILTER_GAMMA_RANGE, FILTER_ORDERS, ShapingFilter,
+};
 pub use model::plant::{EscapePlant, INITIAL_LIMIT, InitialState};
-pub use model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaState, Spectrum};
+pub use model::random_amplitude::{bin_variances, realize_random_amplitude};
+pub use model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaModel, SeaState, Spectrum};
 pub use model::wave::{RegularWave, WaveKind};
+pub use model::white_noise::{diffusion, half_kick};
 pub use results::CellResult;
+pub use results::rates::{ExposureSummary, LevelSummary, Rate};
 pub use results::run_info::{RunInfo, ShardInfo};
+pub use results::sampling::{SamplingRule, SamplingSummary, StopReason, Tally};
 pub use results::stats::{CellSummary, OffSummary};
 pub use results::trajectory::{Series, TRAJECTORY_COLUMNS, Trajectory, record};
 pub use rng::{Purpose, Stream, philox4x32_10};
 pub use sample::{
-    DEFAULT_COMPONENTS, DEFAULT_SETTLING_BAND, ModelOptions, SampleExtras, SampleKey, SampleParams,
-    SettlingBand, SimSettings,
+    DEFAULT_COMPONENTS, DEFAULT_SETTLING_BAND, ExposureSettings, MAX_LEVELS, ModelOptions,
+    SampleExtras, SampleKey, SampleParams, SettlingBand, SimSettings, seconds_per_time_unit,
 };
 pub use study::{
     ActuatorSpec, Axis, BasinSpec, Cell, CellSamples, ControllerSpec, Design, EstimateSpec,
-    GainSet, IndexError, InitialSpec, MAX_AXIS_VALUES, MAX_TOTAL_SAMPLES, OutputSpec, Param,
-    PlantSpec, SimSpec, Study, StudySpec, WaveSpec,
+    ExposureSpec, GainSet, IndexError, InitialSpec, MAX_AXIS_VALUES, MAX_TOTAL_SAMPLES, OutputSpec,
+    Param, PlantSpec, SamplingSpec, ShipSpec, SimSpec, Study, StudySpec, WaveSpec,
 };
 pub use sweep::{
     DEFAULT_SAMPLES_IN_FLIGHT, MemoryEstimate, SweepOptions, SweepStop, available_memory,
@@ -127,4 +137,10 @@ pub mod studyfile {
 /// Per-cell statistics: exact quantiles, Wilson intervals, the worst sample.
 pub mod stats {
     pub use crate::results::stats::{Z95, quantile_sorted, wilson_interval, worst_sample};
+}
+
+/// Exact confidence intervals: Clopper–Pearson (a proportion) and Garwood (a Poisson
+/// count), and the regularised incomplete beta and gamma functions behind them.
+pub mod intervals {
+    pub use crate::results::intervals::*;
 }

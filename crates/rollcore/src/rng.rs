@@ -41,6 +41,21 @@ pub enum Purpose {
     SeaPhases = 3,
     /// Measurement or process noise (keyed by cell and sample).
     Noise = 4,
+    /// The two half kicks of white-noise forcing in each step (long layout, block = step).
+    ForceNoise = 5,
+    /// The white noise driving a Markov sea's shaping filter (long layout).
+    SeaNoise = 6,
+    /// The stationary start of a Markov sea's filter state (long layout).
+    SeaState = 7,
+    /// The Rayleigh amplitudes of a Gaussian-amplitude sea's components (long layout).
+    SeaAmplitudes = 8,
+}
+
+impl Purpose {
+    /// Whether the purpose's streams use the long layout ([`Stream::block_pair`]).
+    pub fn is_long(self) -> bool {
+        self as u8 >= Purpose::ForceNoise as u8
+    }
 }
 
 /// A keyed counter stream: the `i`-th value of (seed, cell, index, purpose).
@@ -107,6 +122,31 @@ impl Stream {
     }
 }
 
+impl Stream {
+    /// The two uniforms of block `block` of a long-layout purpose (see
+    /// [`Purpose::is_long`]): the counter is `[cell, block >> 24, index, purpose << 24 |
+    /// (block & 0xFFFFFF)]`, so a stream has 2^56 blocks (records of 10^7 steps need
+    /// up to 10^8). The purpose byte differs from every short-layout purpose's, so no
+    /// counter of one layout meets one of the other; the cell must be below 2^32 (the
+    /// study checks it).
+    pub fn block_pair(&self, block: u64) -> (f64, f64) {
+        debug_assert!(self.purpose.is_long() && block < 1 << 56 && self.cell < 1 << 32);
+        let b = philox4x32_10(
+            [
+                self.cell as u32,
+                (block >> 24) as u32,
+                self.index,
+                ((self.purpose as u32) << 24) | (block & 0xFF_FFFF) as u32,
+            ],
+            self.key,
+        );
+        (
+            open_unit(u64::from(b[0]) | (u64::from(b[1]) << 32)),
+            open_unit(u64::from(b[2]) | (u64::from(b[3]) << 32)),
+        )
+    }
+}
+
 /// Maps 64 random bits to the open interval (0, 1): (k + 1/2) / 2^52 for the top 52 bits k.
 pub fn open_unit(bits: u64) -> f64 {
     ((bits >> 12) as f64 + 0.5) * (1.0 / (1u64 << 52) as f64)
@@ -166,6 +206,25 @@ mod tests {
         assert!((mean - 0.5).abs() < 5.0 * (1.0 / 12.0 / f64::from(n)).sqrt());
         // Var of U^2-based estimator: sd ≈ sqrt(1/180 / n) ≈ 1.7e-4; allow 5 sigma.
         assert!((var - 1.0 / 12.0).abs() < 5.0 * (1.0 / 180.0 / f64::from(n)).sqrt());
+    }
+
+    #[test]
+    fn long_blocks_are_distinct_beyond_the_short_layouts_range() {
+        let s = Stream::new(5, 7, 11, Purpose::ForceNoise);
+        let blocks = [0u64, 1, (1 << 24) - 1, 1 << 24, (1 << 24) + 1, 1 << 40];
+        let draws: Vec<(f64, f64)> = blocks.iter().map(|&b| s.block_pair(b)).collect();
+        for i in 0..draws.len() {
+            for j in 0..i {
+                assert_ne!(draws[i], draws[j], "blocks {} and {}", blocks[i], blocks[j]);
+            }
+        }
+        // The counter of block b is the short layout's with the purpose byte 5, so the
+        // same (cell, index) and block of another purpose differ.
+        assert_ne!(
+            s.block_pair(3),
+            Stream::new(5, 7, 11, Purpose::SeaNoise).block_pair(3)
+        );
+        assert!(!Purpose::Noise.is_long() && Purpose::SeaAmplitudes.is_long());
     }
 
     #[test]

@@ -8,8 +8,10 @@ use crate::error::{ParamError, check_above, check_within};
 use crate::model::actuator::UnbalancedMassActuator;
 use crate::model::actuator_dynamics::{ActuatorLimits, ActuatorModel};
 use crate::model::controller::{ControlMode, Gains, Law, Measurement};
+use crate::model::markov_sea::{DEFAULT_FILTER_ORDER, FILTER_ORDERS};
 use crate::model::plant::{EscapePlant, InitialState};
-use crate::model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaState, Spectrum};
+use crate::model::random_amplitude::{bin_variances, realize_for};
+use crate::model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaModel, SeaState, Spectrum};
 use crate::model::wave::{RegularWave, WaveKind};
 use crate::rng::{Purpose, Stream};
 
@@ -92,6 +94,60 @@ pub struct SimSettings {
     /// Model options beyond the paper (the default is the paper's model).
     #[serde(default)]
     pub model: ModelOptions,
+    /// Exposure mode: a burn-in, then capsizes and up-crossings counted per unit time.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure: Option<ExposureSettings>,
+    /// The ship's natural roll period T_n in seconds (one plant time unit is T_n / 2π s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_period: Option<f64>,
+}
+
+/// Most roll levels whose up-crossings an exposure study counts.
+pub const MAX_LEVELS: usize = 8;
+
+/// Exposure mode's settings (see the study's `[exposure]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExposureSettings {
+    /// Time discarded at the start of each record, a whole multiple of dt.
+    pub burn_in: f64,
+    /// The levels whose up-crossings are counted (the first `n_levels`, increasing).
+    pub levels: [f64; MAX_LEVELS],
+    /// How many levels there are.
+    pub n_levels: usize,
+    /// An exposure time (plant units) for the probability of at least one capsize.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<f64>,
+}
+
+impl ExposureSettings {
+    /// Settings with a burn-in and levels (at most [`MAX_LEVELS`]; more are dropped).
+    pub fn new(burn_in: f64, levels: &[f64], horizon: Option<f64>) -> Self {
+        let mut l = [0.0; MAX_LEVELS];
+        let n = levels.len().min(MAX_LEVELS);
+        l[..n].copy_from_slice(&levels[..n]);
+        Self {
+            burn_in,
+            levels: l,
+            n_levels: n,
+            horizon,
+        }
+    }
+
+    /// The levels.
+    pub fn levels(&self) -> &[f64] {
+        &self.levels[..self.n_levels.min(MAX_LEVELS)]
+    }
+
+    /// Steps of the burn-in for step `dt` (the burn-in is a whole multiple of it).
+    pub fn burn_in_steps(&self, dt: f64) -> u64 {
+        (self.burn_in / dt).round() as u64
+    }
+}
+
+/// Seconds per plant time unit for a natural roll period `roll_period` (s): T_n / 2π.
+pub fn seconds_per_time_unit(roll_period: f64) -> f64 {
+    roll_period / std::f64::consts::TAU
 }
 
 /// Components of an irregular sea when a study does not say.
@@ -113,10 +169,24 @@ pub struct ModelOptions {
     /// Also run every sample with the stabilizer off, on the same wave record.
     #[serde(default)]
     pub compare_off: bool,
+    /// How a sea with a spectrum is realised.
+    #[serde(default, skip_serializing_if = "is_random_phase")]
+    pub sea_model: SeaModel,
+    /// States of a Markov sea's shaping filter.
+    #[serde(default = "default_filter_order")]
+    pub filter_order: u32,
 }
 
 fn default_components() -> u32 {
     DEFAULT_COMPONENTS
+}
+
+fn default_filter_order() -> u32 {
+    DEFAULT_FILTER_ORDER
+}
+
+fn is_random_phase(m: &SeaModel) -> bool {
+    *m == SeaModel::RandomPhase
 }
 
 impl Default for ModelOptions {
@@ -126,6 +196,8 @@ impl Default for ModelOptions {
             components: DEFAULT_COMPONENTS,
             actuator: ActuatorModel::Ideal,
             compare_off: false,
+            sea_model: SeaModel::RandomPhase,
+            filter_order: DEFAULT_FILTER_ORDER,
         }
     }
 }
@@ -153,6 +225,8 @@ impl SimSettings {
             capsize_threshold: 1.0,
             control: ControlMode::Continuous,
             model: ModelOptions::default(),
+            exposure: None,
+            roll_period: None,
         }
     }
 
@@ -182,12 +256,62 @@ impl SimSettings {
         check_within("settling_dwell", self.settling_dwell, 0.0, self.duration)?;
         check_within("capsize_threshold", self.capsize_threshold, 1.0, 1.0e6)?;
         self.control.hold_steps(self.dt)?;
-        if self.model.sea.is_irregular() && !(1..=MAX_COMPONENTS).contains(&self.model.components) {
+        if self.model.sea.has_spectrum()
+            && self.model.sea_model.has_components()
+            && !(1..=MAX_COMPONENTS).contains(&self.model.components)
+        {
             return Err(ParamError::range(
                 "wave.components",
                 f64::from(self.model.components),
                 format!("1 to {MAX_COMPONENTS} spectral components"),
             ));
+        }
+        if self.model.sea_model == SeaModel::Markov
+            && !FILTER_ORDERS.contains(&self.model.filter_order)
+        {
+            return Err(ParamError::range(
+                "wave.filter_order",
+                f64::from(self.model.filter_order),
+                "a shaping filter of order 2, 4, 6 or 8 (the fitted tables; 8 is the default and the accurate one)",
+            ));
+        }
+        if let Some(e) = &self.exposure {
+            check_within("exposure.burn_in", e.burn_in, 0.0, self.duration - self.dt)?;
+            let k = (e.burn_in / self.dt).round();
+            if ((k * self.dt - e.burn_in) / self.duration).abs() > 1e-9 {
+                return Err(ParamError::NotMultipleOfStep {
+                    name: "exposure.burn_in".into(),
+                    value: e.burn_in,
+                    dt: self.dt,
+                });
+            }
+            if e.n_levels > MAX_LEVELS {
+                return Err(ParamError::range(
+                    "exposure.levels",
+                    e.n_levels as f64,
+                    format!("at most {MAX_LEVELS} levels"),
+                ));
+            }
+            let mut last = f64::NEG_INFINITY;
+            for (i, &a) in e.levels().iter().enumerate() {
+                if !a.is_finite() || a <= last || a >= self.capsize_threshold {
+                    return Err(ParamError::range(
+                        format!("exposure.levels[{i}]"),
+                        a,
+                        format!(
+                            "finite levels in increasing order, each below sim.capsize_threshold = {}",
+                            self.capsize_threshold
+                        ),
+                    ));
+                }
+                last = a;
+            }
+            if let Some(h) = e.horizon {
+                check_above("exposure.horizon", h, 0.0, false)?;
+            }
+        }
+        if let Some(t) = self.roll_period {
+            check_above("ship.roll_period", t, 0.0, false)?;
         }
         Ok(steps as u64)
     }
@@ -238,6 +362,13 @@ pub struct SampleExtras {
     /// Keys of the sample's random streams (irregular-sea phases, measurement noise).
     #[serde(default)]
     pub key: SampleKey,
+    /// Two-sided spectral density S0 of a white-noise moment (white-noise seas only).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub s0: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 fn default_gamma() -> f64 {
@@ -252,6 +383,7 @@ impl Default for SampleExtras {
             measurement: Measurement::default(),
             limits: ActuatorLimits::default(),
             key: SampleKey::default(),
+            s0: 0.0,
         }
     }
 }
@@ -309,6 +441,7 @@ impl SampleParams {
         self.actuator.validate()?;
         self.initial.validate()?;
         check_within("wave.gamma", self.extras.gamma, 1.0, 20.0)?;
+        check_above("wave.s0", self.extras.s0, 0.0, true)?;
         self.extras.measurement.validate()?;
         self.extras.limits.validate()
     }
@@ -316,14 +449,14 @@ impl SampleParams {
     /// Whether the sample uses none of the per-sample options beyond the paper.
     pub(crate) fn has_paper_options(&self) -> bool {
         let e = &self.extras;
-        e.law == Law::Paper && e.measurement.is_perfect() && e.limits.is_ideal()
+        e.law == Law::Paper && e.measurement.is_perfect() && e.limits.is_ideal() && e.s0 == 0.0
     }
 
     /// The sea state of an irregular sample under `sim` (None for a regular wave):
     /// `wave.amplitude` is its significant amplitude, `wave.omega` its peak frequency.
     pub fn sea_state(&self, sim: &SimSettings) -> Option<SeaState> {
         let spectrum = match sim.model.sea {
-            WaveKind::Regular => return None,
+            WaveKind::Regular | WaveKind::WhiteNoise => return None,
             WaveKind::PiersonMoskowitz => Spectrum::PiersonMoskowitz,
             WaveKind::Jonswap => Spectrum::Jonswap {
                 gamma: self.extras.gamma,
@@ -340,10 +473,21 @@ impl SampleParams {
 
     /// The components of the sample's wave record: the regular wave itself, or the
     /// irregular sea's components drawn from the sample's stream.
+    ///
+    /// A Markov sea and white noise have no components: their record is empty.
     pub fn wave_record(&self, sim: &SimSettings) -> Vec<RegularWave> {
-        match self.sea_state(sim) {
-            None => vec![self.wave],
-            Some(sea) => sea.realize(&self.extras.key.stream(Purpose::SeaPhases)),
+        if sim.model.sea == WaveKind::WhiteNoise {
+            return Vec::new();
+        }
+        match (self.sea_state(sim), sim.model.sea_model) {
+            (None, _) => vec![self.wave],
+            (Some(_), SeaModel::Markov) => Vec::new(),
+            (Some(sea), SeaModel::RandomAmplitude) => {
+                realize_for(&sea, &self.extras.key, &bin_variances(&sea))
+            }
+            (Some(sea), SeaModel::RandomPhase) => {
+                sea.realize(&self.extras.key.stream(Purpose::SeaPhases))
+            }
         }
     }
 }

@@ -8,12 +8,14 @@ use rayon::prelude::*;
 
 use crate::kernel::{Isa, SampleMetrics};
 use crate::results::CellResult;
+use crate::results::sampling::SamplingRule;
 use crate::results::stats::CellSummary;
 use crate::sample::SampleParams;
+use crate::sequential;
 use crate::study::{CellSamples, Study};
 
 /// Samples per parallel work item (a multiple of every lane width).
-const BATCH: usize = 64;
+pub(crate) const BATCH: usize = 64;
 
 /// Default number of samples held in memory at once.
 pub const DEFAULT_SAMPLES_IN_FLIGHT: usize = 1 << 16;
@@ -86,6 +88,18 @@ pub fn run_cells_prepared<T: Send, E: Send>(
             return None;
         }
         let end = (start + chunk).min(cells.end);
+        if let Some(rule) = SamplingRule::of(study).filter(SamplingRule::is_sequential) {
+            let cells = sequential::run_chunk(study, &rule, start..end, &opts, &cancelled)?;
+            return Some(
+                cells
+                    .into_par_iter()
+                    .map(|r| {
+                        let t = prepare(&r);
+                        (r, t)
+                    })
+                    .collect(),
+            );
+        }
         let samples: Vec<CellSamples> = (start..end)
             .into_par_iter()
             .map(|c| study.cell_samples(c))
@@ -121,7 +135,7 @@ pub fn run_cells_prepared<T: Send, E: Send>(
                 .into_par_iter()
                 .enumerate()
                 .map(|(i, (s, m))| {
-                    let summary = CellSummary::of(&m);
+                    let summary = CellSummary::of_study(study, &m, None);
                     let r = CellResult {
                         index: start + i as u64,
                         samples: s,

@@ -68,6 +68,9 @@ pub fn param_error_message(py: Python<'_>, message: String, e: &ParamError) -> P
             Some(PyFloat::new(py, *k1).into_any().unbind()),
             Some("beta + k1 > 0 and 1 + k2 > 0".to_string()),
         ),
+        ParamError::Missing { name, expected } => {
+            (Some(name.clone()), None, Some(expected.clone()))
+        }
         ParamError::NotMultipleOfStep { name, value, dt } => (
             Some(name.clone()),
             Some(PyFloat::new(py, *value).into_any().unbind()),

@@ -396,6 +396,8 @@ fn run_batch<'py>(
             None => ControlMode::Continuous,
         },
         model: Default::default(),
+        exposure: None,
+        roll_period: None,
     };
     sim.validate().map_err(|e| param_error(py, "", &e))?;
     let at = |k: usize, i: usize| {

@@ -1,5 +1,7 @@
 //! The detailed kernel: the plant (14) with every model option beyond the paper —
-//! irregular seas, the control-law variants, a digital controller with measurement noise
+//! irregular seas (random phases, random amplitudes, a Markov shaping filter), white-noise
+//! forcing (the kick–RK4–kick splitting), exposure mode's up-crossings, the control-law
+//! variants, a digital controller with measurement noise
 //! and delay, a real actuator (rate limit, sign reversal, mechanism torque), and the
 //! stabilizer-off comparison — on the same SIMD lanes as the paper's kernel.
 //!
@@ -8,7 +10,8 @@
 //! is bit for bit that of the paper's kernel in [`super::paper`] (tested), so a study may
 //! mix both.
 
-use crate::kernel::integrate::rk4_step;
+use crate::kernel::exposure::{CrossingLanes, ExposureMetrics};
+use crate::kernel::integrate::{kick, rk4_step};
 use crate::kernel::metrics::OffMetrics;
 use crate::kernel::step::{Batch, ClosedLoop, MixedActuators, StepOut, drive, finish, pack};
 use crate::kernel::{NoObserver, Observer, SampleMetrics};
@@ -16,10 +19,13 @@ use crate::lane::{Lane, Mask};
 use crate::model::actuator::saturate;
 use crate::model::actuator_dynamics::{ActuatorLimits, ActuatorModel, RotorLanes, StepRates};
 use crate::model::controller::{ControlMode, DelayLine, Law, LawLanes, NoiseLanes};
-use crate::model::sea::{SeaLanes, SeaState};
-use crate::model::wave::{RegularWave, WaveLanes};
+use crate::model::markov_sea::MarkovSeaLanes;
+use crate::model::random_amplitude::{bin_variances, realize_for};
+use crate::model::sea::{SeaLanes, SeaModel, SeaState, Spectrum};
+use crate::model::wave::{RegularWave, WaveKind, WaveLanes};
+use crate::model::white_noise::KickLanes;
 use crate::rng::Purpose;
-use crate::sample::{SampleParams, SimSettings};
+use crate::sample::{SampleKey, SampleParams, SimSettings};
 
 /// Simulates one batch (up to `L::LANES` samples), and with `sim.model.compare_off` the
 /// same samples with the stabilizer off, reporting the controlled run to `obs`.
@@ -39,33 +45,64 @@ pub(crate) fn run_lanes<L: Lane, O: Observer<L>>(
     m
 }
 
-/// The wave moment of a batch, regular or irregular.
-enum Excitation<L> {
+/// The wave moment of a batch: regular, a sum of spectral components, a Markov sea, or
+/// none (white noise, whose moment enters as the kicks of the splitting).
+enum Excitation<L: Lane> {
     Regular(WaveLanes<L>),
     Irregular(SeaLanes<L>),
+    Markov(MarkovSeaLanes<L>),
+    Kicks,
 }
 
 impl<L: Lane> Excitation<L> {
     /// The true wave of the padded batch `padded`.
     fn new(sim: &SimSettings, padded: &[SampleParams], dt: f64) -> Self {
         let waves: Vec<RegularWave> = padded.iter().map(|s| s.wave).collect();
+        if sim.model.sea == WaveKind::WhiteNoise {
+            return Excitation::Kicks;
+        }
         if !sim.model.sea.is_irregular() {
             return Excitation::Regular(WaveLanes::new(&waves, dt));
         }
-        // The spectrum's normalisation is a quadrature: once per distinct sea state.
-        let mut last: Option<(SeaState, f64)> = None;
+        let keys: Vec<SampleKey> = padded.iter().map(|s| s.extras.key).collect();
+        if sim.model.sea_model == SeaModel::Markov {
+            let gammas: Vec<f64> = padded
+                .iter()
+                .map(|s| match s.sea_state(sim).map(|sea| sea.spectrum) {
+                    Some(Spectrum::Jonswap { gamma }) => gamma,
+                    _ => 1.0,
+                })
+                .collect();
+            return Excitation::Markov(MarkovSeaLanes::new(
+                sim.model.filter_order,
+                &gammas,
+                &waves,
+                &keys,
+                dt,
+            ));
+        }
+        // The spectrum's normalisation (or bin integrals) is a quadrature: once per
+        // distinct sea state.
+        let random_amplitude = sim.model.sea_model == SeaModel::RandomAmplitude;
+        let mut last: Option<(SeaState, f64, Vec<f64>)> = None;
         let records: Vec<Vec<RegularWave>> = padded
             .iter()
             .map(|s| {
                 let Some(sea) = s.sea_state(sim) else {
                     return vec![s.wave];
                 };
-                let norm = match last {
-                    Some((ref prev, norm)) if *prev == sea => norm,
-                    _ => sea.normalisation(),
+                let (norm, bins) = match last.take() {
+                    Some((prev, norm, bins)) if prev == sea => (norm, bins),
+                    _ if random_amplitude => (0.0, bin_variances(&sea)),
+                    _ => (sea.normalisation(), Vec::new()),
                 };
-                last = Some((sea, norm));
-                sea.realize_normalised(&s.extras.key.stream(Purpose::SeaPhases), norm)
+                let record = if random_amplitude {
+                    realize_for(&sea, &s.extras.key, &bins)
+                } else {
+                    sea.realize_normalised(&s.extras.key.stream(Purpose::SeaPhases), norm)
+                };
+                last = Some((sea, norm, bins));
+                record
             })
             .collect();
         Excitation::Irregular(SeaLanes::new(&records, &waves, dt))
@@ -76,6 +113,8 @@ impl<L: Lane> Excitation<L> {
         match self {
             Excitation::Regular(w) => w.step(n, t),
             Excitation::Irregular(s) => s.step(n, t),
+            Excitation::Markov(s) => s.step(n, t),
+            Excitation::Kicks => [L::splat(0.0); 3],
         }
     }
 }
@@ -151,6 +190,17 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
     let hold = sim.control.hold_steps(dt).unwrap_or(1);
     let mut wave = Excitation::new(sim, padded, dt);
     let mut est = WaveLanes::new(&estimates, dt);
+    // White noise: the kicks of the kick–RK4–kick splitting, from each sample's stream.
+    let kicks = (sim.model.sea == WaveKind::WhiteNoise).then(|| {
+        let s0: Vec<f64> = padded.iter().map(|s| s.extras.s0).collect();
+        let keys: Vec<SampleKey> = padded.iter().map(|s| s.extras.key).collect();
+        KickLanes::<L>::new(&s0, &keys, dt)
+    });
+    // Exposure mode: the up-crossings of the study's roll levels.
+    let mut crossings = sim
+        .exposure
+        .as_ref()
+        .map(|e| CrossingLanes::<L>::new(e, dt));
     let mut delay = delay;
     let mut rotors = rotors;
     let zero = L::splat(0.0);
@@ -160,6 +210,20 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
 
     let (m, x) = drive!(sim, &batch, obs, |n, t, x, live| {
         let [w0, w1, w2] = wave.step(n, t);
+        // The first half kick acts after the grid state (which a digital controller
+        // measures) and before the drift; the second after it.
+        let (kick_start, kick_end) = match &kicks {
+            Some(k) => {
+                let (z1, z2) = k.normals(n);
+                (k.scale * z1, k.scale * z2)
+            }
+            None => (zero, zero),
+        };
+        let xk = if kicks.is_some() {
+            kick(x, kick_start)
+        } else {
+            *x
+        };
         // Lanes without the feed-forward multiply it by 0 whatever it is.
         let [e0, e1, e2] = if own_estimate {
             est.step(n, t)
@@ -194,7 +258,7 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
             let cmd = if sampled {
                 held_cmd
             } else {
-                law.command(x[0], x[1], e0)
+                law.command(xk[0], xk[1], e0)
             };
             let r = rotors.rates(cmd, h);
             let half = rotors.torque(&r, 0.5 * dt);
@@ -226,7 +290,15 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
                 ]
             },
         };
-        let x_new = rk4_step(x, h, &mut rhs);
+        let x_new = rk4_step(&xk, h, &mut rhs);
+        let x_new = if kicks.is_some() {
+            kick(&x_new, kick_end)
+        } else {
+            x_new
+        };
+        if let Some(c) = &mut crossings {
+            c.count(n, live, x[0], x_new[0]);
+        }
 
         let mut actuator = None;
         if let Some(r) = &rates {
@@ -243,7 +315,13 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
         }
     });
     let rotor_peak = any_states.then_some((peak_omega, !ideal));
-    finish(sim, &batch, &m, &x, rotor_peak)
+    let mut out = finish(sim, &batch, &m, &x, rotor_peak);
+    if let (Some(e), Some(c)) = (&sim.exposure, &crossings) {
+        for (i, r) in out.iter_mut().enumerate() {
+            r.exposure = Some(ExposureMetrics::of(r, e, c.lane(i)));
+        }
+    }
+    out
 }
 
 #[cfg(test)]

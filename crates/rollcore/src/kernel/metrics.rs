@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::kernel::DIVERGENCE_LIMIT;
+use crate::kernel::exposure::ExposureMetrics;
 use crate::lane::{Lane, Mask};
 use crate::sample::SimSettings;
 
@@ -43,6 +44,9 @@ pub struct SampleMetrics {
     /// compares with it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub off: Option<OffMetrics>,
+    /// Exposure mode's accounting (when the study has `[exposure]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure: Option<ExposureMetrics>,
 }
 
 /// What a sample does with the stabilizer off (u = 0), on the same wave record.
@@ -245,6 +249,7 @@ impl<L: Lane> MetricsLanes<L> {
             final_alpha: final_state.0,
             final_rate: final_state.1,
             off: None,
+            exposure: None,
         }
     }
 }

@@ -12,13 +12,15 @@
 
 pub(crate) mod detailed;
 pub(crate) mod dispatch;
+pub(crate) mod exposure;
 pub(crate) mod integrate;
 pub(crate) mod metrics;
 pub(crate) mod paper;
 pub(crate) mod step;
 
 pub use dispatch::Isa;
-pub use integrate::{Derivative, State, rk4_step};
+pub use exposure::ExposureMetrics;
+pub use integrate::{Derivative, State, kick, kick_rk4_kick, rk4_step};
 pub use metrics::{OffMetrics, SampleMetrics};
 
 use serde::{Deserialize, Serialize};
@@ -43,7 +45,10 @@ impl Kernel {
     /// The fastest kernel that computes `params` under `sim`: the paper's when neither the
     /// settings nor any sample use an option beyond the paper.
     pub fn for_samples(sim: &SimSettings, params: &[SampleParams]) -> Kernel {
-        if !sim.model.beyond_paper() && params.iter().all(SampleParams::has_paper_options) {
+        if !sim.model.beyond_paper()
+            && sim.exposure.is_none()
+            && params.iter().all(SampleParams::has_paper_options)
+        {
             Kernel::Paper
         } else {
             Kernel::Detailed

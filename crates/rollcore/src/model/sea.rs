@@ -40,6 +40,41 @@ const QUADRATURE_INTERVALS: usize = 4096;
 /// Peak enhancement γ of the mean JONSWAP spectrum (Hasselmann et al. 1973).
 pub const JONSWAP_GAMMA: f64 = 3.3;
 
+/// How a sea with a spectrum is realised for a sample (`wave.model`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SeaModel {
+    /// A sum of components with deterministic amplitudes √(2 S(ω_i) Δω) and random
+    /// phases ([`SeaState::realize`]). Its extremes are too rare: the record is bounded
+    /// by Σ a_i, and with the project's spectra at 64 components P(X > 4σ) is a third
+    /// of the Gaussian value or less.
+    #[default]
+    RandomPhase,
+    /// Random amplitudes and phases: component amplitudes √(2 v_i) √(−ln U_i) (Rayleigh,
+    /// i.e. Gaussian Fourier coefficients) with v_i the spectrum's integral over the
+    /// bin, so that the record at any time is exactly N(0, m0).
+    RandomAmplitude,
+    /// The output of a linear shaping filter fitted to the spectrum, driven by white
+    /// noise and advanced exactly: a stationary Gaussian Markov process.
+    Markov,
+}
+
+impl SeaModel {
+    /// Lower-case name, as in study files.
+    pub fn name(self) -> &'static str {
+        match self {
+            SeaModel::RandomPhase => "random_phase",
+            SeaModel::RandomAmplitude => "random_amplitude",
+            SeaModel::Markov => "markov",
+        }
+    }
+
+    /// Whether the sea is a sum of spectral components (`wave.components` applies).
+    pub fn has_components(self) -> bool {
+        self != SeaModel::Markov
+    }
+}
+
 /// Wave spectrum shape.
 ///
 /// As TOML on its own: `{ spectrum = "pierson_moskowitz" }` or
@@ -62,7 +97,7 @@ pub enum Spectrum {
 
 impl Spectrum {
     /// The unnormalised shape at `omega` for peak `peak`: x⁻⁵ exp(−5/4 x⁻⁴) γ^r, x = ω/ω_p.
-    fn shape(&self, omega: f64, peak: f64) -> f64 {
+    pub(crate) fn shape(&self, omega: f64, peak: f64) -> f64 {
         if omega <= 0.0 {
             return 0.0;
         }
@@ -328,7 +363,7 @@ impl SeaState {
 }
 
 /// Composite Simpson rule with `n` (even) intervals, summed in index order.
-fn simpson(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f64 {
+pub(crate) fn simpson(f: impl Fn(f64) -> f64, a: f64, b: f64, n: usize) -> f64 {
     let h = (b - a) / n as f64;
     let inner = (1..n).fold(0.0, |s, k| {
         let w = if k % 2 == 1 { 4.0 } else { 2.0 };

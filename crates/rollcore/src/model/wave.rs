@@ -72,12 +72,22 @@ pub enum WaveKind {
     PiersonMoskowitz,
     /// An irregular sea from the JONSWAP spectrum with peak enhancement γ.
     Jonswap,
+    /// A white-noise moment of two-sided spectral density S0 (`wave.s0`), integrated by
+    /// the kick–RK4–kick splitting.
+    WhiteNoise,
 }
 
 impl WaveKind {
-    /// Whether the sea is irregular (a sum of spectral components).
+    /// Whether the sea is irregular: anything but a regular wave (a spectrum or white
+    /// noise). The paper's law then feeds forward the true moment, an oracle.
     pub fn is_irregular(self) -> bool {
         self != WaveKind::Regular
+    }
+
+    /// Whether the sea has a wave spectrum (Pierson–Moskowitz or JONSWAP), with a
+    /// significant amplitude and a peak frequency.
+    pub fn has_spectrum(self) -> bool {
+        matches!(self, WaveKind::PiersonMoskowitz | WaveKind::Jonswap)
     }
 
     /// Lower-case name, as in study files.
@@ -86,6 +96,7 @@ impl WaveKind {
             WaveKind::Regular => "regular",
             WaveKind::PiersonMoskowitz => "pierson_moskowitz",
             WaveKind::Jonswap => "jonswap",
+            WaveKind::WhiteNoise => "white_noise",
         }
     }
 }

@@ -7,6 +7,8 @@
 
 use crate::kernel::SampleMetrics;
 use crate::results::CellResult;
+use crate::results::rates::{ExposureSummary, LevelSummary};
+use crate::results::sampling::SamplingSummary;
 use crate::results::stats::worst_sample;
 use crate::study::Study;
 use crate::study::params;
@@ -77,18 +79,40 @@ pub enum Presence {
     Basin,
     /// Safe-basin studies with `sim.compare_off`.
     BasinCompareOff,
+    /// Studies with `[sampling]`.
+    Sampling,
+    /// Exposure studies (`[exposure]`).
+    Exposure,
+    /// Exposure studies of a ship with `ship.roll_period`.
+    ExposureShip,
+    /// Exposure studies with `exposure.horizon` or `exposure.horizon_hours`.
+    ExposureHorizon,
+    /// Exposure studies with at least i + 1 levels: the column of `exposure.levels[i]`.
+    Level(u8),
+    /// The same with `ship.roll_period`.
+    LevelShip(u8),
 }
 
 impl Presence {
     /// Whether `study` has the column.
     pub fn in_study(self, study: &Study) -> bool {
-        let off = study.sim().model.compare_off;
+        let sim = study.sim();
+        let off = sim.model.compare_off;
         let basin = !study.basin().is_empty();
+        let exposure = sim.exposure.as_ref();
+        let ship = sim.roll_period.is_some();
+        let levels = exposure.map_or(0, |e| e.levels().len());
         match self {
             Presence::Always => true,
             Presence::CompareOff => off,
             Presence::Basin => basin,
             Presence::BasinCompareOff => basin && off,
+            Presence::Sampling => study.spec().sampling.is_some(),
+            Presence::Exposure => exposure.is_some(),
+            Presence::ExposureShip => exposure.is_some() && ship,
+            Presence::ExposureHorizon => exposure.is_some_and(|e| e.horizon.is_some()),
+            Presence::Level(i) => usize::from(i) < levels,
+            Presence::LevelShip(i) => usize::from(i) < levels && ship,
         }
     }
 
@@ -99,6 +123,20 @@ impl Presence {
             Presence::CompareOff => "with sim.compare_off",
             Presence::Basin => "with [basin]",
             Presence::BasinCompareOff => "with [basin] and sim.compare_off",
+            Presence::Sampling => "with [sampling]",
+            Presence::Exposure => "with [exposure]",
+            Presence::ExposureShip => "with [exposure] and ship.roll_period",
+            Presence::ExposureHorizon => "with [exposure] and a horizon",
+            Presence::Level(_) => "with [exposure] and that many levels",
+            Presence::LevelShip(_) => "with [exposure], that many levels and ship.roll_period",
+        }
+    }
+
+    /// The exposure level a column belongs to, if it is one of a level's.
+    pub fn level(self) -> Option<usize> {
+        match self {
+            Presence::Level(i) | Presence::LevelShip(i) => Some(usize::from(i)),
+            _ => None,
         }
     }
 }
@@ -139,18 +177,53 @@ pub fn safe_fraction(n: u64, capsized: u64, diverged: u64) -> f64 {
 }
 
 macro_rules! columns {
-    ($t:ty: $( $name:literal, $kind:ident, $unit:literal, $label:literal, $presence:ident,
-       |$r:ident| $value:expr, $doc:literal; )*) => {
+    ($t:ty: $( $name:expr, $kind:ident, $unit:literal, $label:expr, $presence:expr,
+       |$r:ident| $value:expr, $doc:expr; )*) => {
         &[$(ColumnDef::<$t> {
             name: $name,
             kind: Kind::$kind,
             unit: $unit,
             label: $label,
             doc: $doc,
-            presence: Presence::$presence,
+            presence: {
+                #[allow(unused_imports)]
+                use Presence::*;
+                $presence
+            },
             value: |$r| $value,
         },)*]
     };
+}
+
+/// A float column's value from an optional number.
+fn opt(x: Option<f64>) -> Value {
+    x.map_or(Value::Missing, Value::Float)
+}
+
+/// The exposure statistics of a cell.
+fn exp(r: &CellResult) -> Option<&ExposureSummary> {
+    r.summary.exposure.as_ref()
+}
+
+/// The sampling statistics of a cell.
+fn smp(r: &CellResult) -> Option<&SamplingSummary> {
+    r.summary.sampling.as_ref()
+}
+
+/// The statistics of exposure level `i` of a cell.
+fn lvl(r: &CellResult, i: usize) -> Option<&LevelSummary> {
+    exp(r).and_then(|e| e.levels.get(i))
+}
+
+/// A level's up-crossing rate per hour of ship time.
+fn lvl_per_hour(r: &CellResult, i: usize) -> Value {
+    opt(exp(r).and_then(|e| Some(lvl(r, i)?.rate / e.hours_per_time_unit?)))
+}
+
+/// The up-crossings of exposure level `i` of a sample.
+fn sample_crossings(m: &SampleMetrics, i: usize) -> Value {
+    m.exposure
+        .map_or(Value::Missing, |e| Value::Int(e.upcrossings[i] as u64))
 }
 
 /// Statistic columns of the summary, after the cell's coordinates, in order.
@@ -247,6 +320,186 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
             Value::Float(safe_fraction(r.summary.n, o.capsized, o.diverged))
         }),
         "The same with the stabilizer off.";
+    "stop_reason", Text, "", "why the cell stopped", Sampling,
+        |r| smp(r).map_or(Value::Missing, |s| Value::Text(s.stop_reason.name().to_string())),
+        "Why the cell stopped taking samples: relative_target or absolute_target (its 95 % interval was as narrow as sampling asks), sample_budget (samples ran out), step_budget (sampling.max_sample_steps ran out), or fixed (no target). n is the samples it used.";
+    "sample_steps", Float, "", "sample-steps simulated", Sampling,
+        |r| opt(smp(r).map(|s| s.sample_steps)),
+        "RK4 steps simulated for the cell: each run's simulated time over dt, summed (both runs with sim.compare_off).";
+    "capsize_cp_low", Float, "", "capsize probability, exact 95 % low", Sampling,
+        |r| opt(smp(r).map(|s| s.capsize_cp_low)),
+        "Lower end of the Clopper–Pearson (exact binomial) 95 % interval of the capsize probability.";
+    "capsize_cp_high", Float, "", "capsize probability, exact 95 % high", Sampling,
+        |r| opt(smp(r).map(|s| s.capsize_cp_high)),
+        "Upper end of the Clopper–Pearson 95 % interval of the capsize probability.";
+    "capsize_upper_95", Float, "", "capsize probability, one-sided 95 % bound", Sampling,
+        |r| opt(smp(r).map(|s| s.capsize_upper_95)),
+        "One-sided 95 % upper bound of the capsize probability (Clopper–Pearson; with no capsize 1 − 0.05^(1/n), just below the rule of three 3/n).";
+    "exposure_time", Float, "1/ω0", "exposure observed", Exposure,
+        |r| opt(exp(r).map(|e| e.exposure_time)),
+        "Time observed after the burn-in, summed over the records (a record ends at its capsize).";
+    "exposure_hours", Float, "h", "exposure observed, hours", ExposureShip,
+        |r| opt(exp(r).and_then(|e| Some(e.exposure_time * e.hours_per_time_unit?))),
+        "The same in hours of ship time (one plant time unit is ship.roll_period / 2π seconds).";
+    "capsizes_exposed", Int, "", "capsizes after the burn-in", Exposure,
+        |r| exp(r).map_or(Value::Missing, |e| Value::Int(e.capsized)),
+        "Capsizes after the burn-in: the events of the capsize rate.";
+    "burn_in_capsizes", Int, "", "capsizes in the burn-in", Exposure,
+        |r| exp(r).map_or(Value::Missing, |e| Value::Int(e.burn_in_capsizes)),
+        "Capsizes during the burn-in, not counted in the rate (more than a few mean the burn-in is too short or the start too far from the stationary roll).";
+    "capsize_rate", Float, "per 1/ω0", "capsize rate", Exposure,
+        |r| opt(exp(r).and_then(|e| e.rate).map(|x| x.rate)),
+        "Capsizes after the burn-in per unit of exposure, capsizes_exposed / exposure_time.";
+    "capsize_rate_ci_low", Float, "per 1/ω0", "capsize rate, 95 % low", Exposure,
+        |r| opt(exp(r).and_then(|e| e.rate).map(|x| x.low)),
+        "Lower end of the exact Poisson (Garwood) 95 % interval of the capsize rate.";
+    "capsize_rate_ci_high", Float, "per 1/ω0", "capsize rate, 95 % high", Exposure,
+        |r| opt(exp(r).and_then(|e| e.rate).map(|x| x.high)),
+        "Upper end of the Garwood 95 % interval of the capsize rate.";
+    "capsize_rate_upper_95", Float, "per 1/ω0", "capsize rate, one-sided 95 % bound", Exposure,
+        |r| opt(exp(r).and_then(|e| e.rate).map(|x| x.upper_95)),
+        "One-sided 95 % upper bound of the capsize rate (Garwood; −ln 0.05 / exposure_time with no capsize).";
+    "capsize_rate_per_hour", Float, "per h", "capsize rate per hour", ExposureShip,
+        |r| opt(exp(r).and_then(ExposureSummary::rate_per_hour).map(|x| x.rate)),
+        "The capsize rate per hour of ship time, capsize_rate × 3600 · 2π / ship.roll_period.";
+    "capsize_rate_per_hour_ci_low", Float, "per h", "capsize rate per hour, 95 % low", ExposureShip,
+        |r| opt(exp(r).and_then(ExposureSummary::rate_per_hour).map(|x| x.low)),
+        "Lower end of its Garwood 95 % interval.";
+    "capsize_rate_per_hour_ci_high", Float, "per h", "capsize rate per hour, 95 % high", ExposureShip,
+        |r| opt(exp(r).and_then(ExposureSummary::rate_per_hour).map(|x| x.high)),
+        "Upper end of its Garwood 95 % interval.";
+    "capsize_rate_per_hour_upper_95", Float, "per h", "capsize rate per hour, one-sided 95 % bound", ExposureShip,
+        |r| opt(exp(r).and_then(ExposureSummary::rate_per_hour).map(|x| x.upper_95)),
+        "Its one-sided 95 % upper bound.";
+    "capsize_probability_horizon", Float, "", "P(capsize within the horizon)", ExposureHorizon,
+        |r| opt(exp(r).and_then(|e| e.horizon).map(|h| h.0)),
+        "Probability of at least one capsize within the exposure horizon T, 1 − exp(−capsize_rate · T).";
+    "capsize_probability_horizon_ci_low", Float, "", "P(capsize within the horizon), 95 % low", ExposureHorizon,
+        |r| opt(exp(r).and_then(|e| e.horizon).map(|h| h.1)),
+        "Lower end of its 95 % interval (the rate's Garwood bounds mapped through 1 − exp(−r T)).";
+    "capsize_probability_horizon_ci_high", Float, "", "P(capsize within the horizon), 95 % high", ExposureHorizon,
+        |r| opt(exp(r).and_then(|e| e.horizon).map(|h| h.2)),
+        "Upper end of its 95 % interval.";
+    concat!("upcrossings_", 0), Int, "", concat!("up-crossings of level ", 0), Level(0),
+        |r| lvl(r, 0).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 0, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 0), Float, "per 1/ω0", concat!("up-crossing rate of level ", 0), Level(0),
+        |r| opt(lvl(r, 0).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 0, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 0, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 0, ", 95 % low"), Level(0),
+        |r| opt(lvl(r, 0).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+    concat!("upcrossing_rate_", 0, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 0, ", 95 % high"), Level(0),
+        |r| opt(lvl(r, 0).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 0, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 0, " per hour"), LevelShip(0),
+        |r| lvl_per_hour(r, 0),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 1), Int, "", concat!("up-crossings of level ", 1), Level(1),
+        |r| lvl(r, 1).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 1, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 1), Float, "per 1/ω0", concat!("up-crossing rate of level ", 1), Level(1),
+        |r| opt(lvl(r, 1).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 1, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 1, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 1, ", 95 % low"), Level(1),
+        |r| opt(lvl(r, 1).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+    concat!("upcrossing_rate_", 1, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 1, ", 95 % high"), Level(1),
+        |r| opt(lvl(r, 1).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 1, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 1, " per hour"), LevelShip(1),
+        |r| lvl_per_hour(r, 1),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 2), Int, "", concat!("up-crossings of level ", 2), Level(2),
+        |r| lvl(r, 2).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 2, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 2), Float, "per 1/ω0", concat!("up-crossing rate of level ", 2), Level(2),
+        |r| opt(lvl(r, 2).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 2, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 2, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 2, ", 95 % low"), Level(2),
+        |r| opt(lvl(r, 2).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+    concat!("upcrossing_rate_", 2, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 2, ", 95 % high"), Level(2),
+        |r| opt(lvl(r, 2).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 2, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 2, " per hour"), LevelShip(2),
+        |r| lvl_per_hour(r, 2),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 3), Int, "", concat!("up-crossings of level ", 3), Level(3),
+        |r| lvl(r, 3).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 3, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 3), Float, "per 1/ω0", concat!("up-crossing rate of level ", 3), Level(3),
+        |r| opt(lvl(r, 3).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 3, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 3, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 3, ", 95 % low"), Level(3),
+        |r| opt(lvl(r, 3).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+    concat!("upcrossing_rate_", 3, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 3, ", 95 % high"), Level(3),
+        |r| opt(lvl(r, 3).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 3, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 3, " per hour"), LevelShip(3),
+        |r| lvl_per_hour(r, 3),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 4), Int, "", concat!("up-crossings of level ", 4), Level(4),
+        |r| lvl(r, 4).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 4, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 4), Float, "per 1/ω0", concat!("up-crossing rate of level ", 4), Level(4),
+        |r| opt(lvl(r, 4).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 4, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 4, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 4, ", 95 % low"), Level(4),
+        |r| opt(lvl(r, 4).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+    concat!("upcrossing_rate_", 4, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 4, ", 95 % high"), Level(4),
+        |r| opt(lvl(r, 4).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 4, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 4, " per hour"), LevelShip(4),
+        |r| lvl_per_hour(r, 4),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 5), Int, "", concat!("up-crossings of level ", 5), Level(5),
+        |r| lvl(r, 5).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 5, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 5), Float, "per 1/ω0", concat!("up-crossing rate of level ", 5), Level(5),
+        |r| opt(lvl(r, 5).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 5, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 5, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 5, ", 95 % low"), Level(5),
+        |r| opt(lvl(r, 5).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+    concat!("upcrossing_rate_", 5, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 5, ", 95 % high"), Level(5),
+        |r| opt(lvl(r, 5).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 5, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 5, " per hour"), LevelShip(5),
+        |r| lvl_per_hour(r, 5),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 6), Int, "", concat!("up-crossings of level ", 6), Level(6),
+        |r| lvl(r, 6).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 6, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 6), Float, "per 1/ω0", concat!("up-crossing rate of level ", 6), Level(6),
+        |r| opt(lvl(r, 6).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 6, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 6, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 6, ", 95 % low"), Level(6),
+        |r| opt(lvl(r, 6).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+    concat!("upcrossing_rate_", 6, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 6, ", 95 % high"), Level(6),
+        |r| opt(lvl(r, 6).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 6, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 6, " per hour"), LevelShip(6),
+        |r| lvl_per_hour(r, 6),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 7), Int, "", concat!("up-crossings of level ", 7), Level(7),
+        |r| lvl(r, 7).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 7, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 7), Float, "per 1/ω0", concat!("up-crossing rate of level ", 7), Level(7),
+        |r| opt(lvl(r, 7).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 7, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 7, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 7, ", 95 % low"), Level(7),
+        |r| opt(lvl(r, 7).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+    concat!("upcrossing_rate_", 7, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 7, ", 95 % high"), Level(7),
+        |r| opt(lvl(r, 7).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 7, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 7, " per hour"), LevelShip(7),
+        |r| lvl_per_hour(r, 7),
+        "The up-crossing rate per hour of ship time.";
 };
 
 /// Metric columns of the sample table, after the cell, the sample and the draws, in
@@ -298,6 +551,36 @@ pub const SAMPLE_METRICS: &[ColumnDef<SampleMetrics>] = columns! { SampleMetrics
     "rms_alpha_off", Float, "φv", "RMS α, stabilizer off", CompareOff,
         |m| m.off.map(|o| o.rms_alpha).into(),
         "RMS α with the stabilizer off.";
+    "exposure_time", Float, "1/ω0", "exposure observed", Exposure,
+        |m| opt(m.exposure.map(|e| e.exposure_time)),
+        "Time observed after the burn-in: to the end of the record or to its capsize (0 if it capsized during the burn-in).";
+    "burn_in_capsize", Bool, "", "capsized in the burn-in", Exposure,
+        |m| Value::Bool(m.exposure.is_some_and(|e| e.burn_in_capsize)),
+        "It capsized during the burn-in (not counted in the rate).";
+    concat!("upcrossings_", 0), Int, "", concat!("up-crossings of level ", 0), Level(0),
+        |m| sample_crossings(m, 0),
+        concat!("Up-crossings of exposure.levels[", 0, "] after the burn-in.");
+    concat!("upcrossings_", 1), Int, "", concat!("up-crossings of level ", 1), Level(1),
+        |m| sample_crossings(m, 1),
+        concat!("Up-crossings of exposure.levels[", 1, "] after the burn-in.");
+    concat!("upcrossings_", 2), Int, "", concat!("up-crossings of level ", 2), Level(2),
+        |m| sample_crossings(m, 2),
+        concat!("Up-crossings of exposure.levels[", 2, "] after the burn-in.");
+    concat!("upcrossings_", 3), Int, "", concat!("up-crossings of level ", 3), Level(3),
+        |m| sample_crossings(m, 3),
+        concat!("Up-crossings of exposure.levels[", 3, "] after the burn-in.");
+    concat!("upcrossings_", 4), Int, "", concat!("up-crossings of level ", 4), Level(4),
+        |m| sample_crossings(m, 4),
+        concat!("Up-crossings of exposure.levels[", 4, "] after the burn-in.");
+    concat!("upcrossings_", 5), Int, "", concat!("up-crossings of level ", 5), Level(5),
+        |m| sample_crossings(m, 5),
+        concat!("Up-crossings of exposure.levels[", 5, "] after the burn-in.");
+    concat!("upcrossings_", 6), Int, "", concat!("up-crossings of level ", 6), Level(6),
+        |m| sample_crossings(m, 6),
+        concat!("Up-crossings of exposure.levels[", 6, "] after the burn-in.");
+    concat!("upcrossings_", 7), Int, "", concat!("up-crossings of level ", 7), Level(7),
+        |m| sample_crossings(m, 7),
+        concat!("Up-crossings of exposure.levels[", 7, "] after the burn-in.");
 };
 
 fn coordinate_columns(study: &Study, with_sample: bool) -> Vec<Column> {
@@ -449,10 +732,23 @@ pub fn dictionary(study: &Study) -> Vec<ColumnInfo> {
         }
         v
     };
+    // A level's columns also say which level they count.
+    let meaning = |c_doc: &str, presence: Presence| -> String {
+        match (presence.level(), study.sim().exposure.as_ref()) {
+            (Some(i), Some(e)) => format!("{c_doc} Here exposure.levels[{i}] = {}.", e.levels()[i]),
+            _ => c_doc.to_string(),
+        }
+    };
     let mut out = coordinates("summary", false);
-    out.extend(
-        summary_stats(study).map(|c| info("summary", c.name, c.kind, c.unit, c.doc.to_string())),
-    );
+    out.extend(summary_stats(study).map(|c| {
+        info(
+            "summary",
+            c.name,
+            c.kind,
+            c.unit,
+            meaning(c.doc, c.presence),
+        )
+    }));
     out.extend(coordinates("samples", true));
     for d in study.dims() {
         let p = params::find(d);
@@ -464,9 +760,15 @@ pub fn dictionary(study: &Study) -> Vec<ColumnInfo> {
             format!("Drawn for the sample: {}", p.map_or("", |p| p.doc)),
         ));
     }
-    out.extend(
-        sample_metrics(study).map(|c| info("samples", c.name, c.kind, c.unit, c.doc.to_string())),
-    );
+    out.extend(sample_metrics(study).map(|c| {
+        info(
+            "samples",
+            c.name,
+            c.kind,
+            c.unit,
+            meaning(c.doc, c.presence),
+        )
+    }));
     out
 }
 

@@ -1,9 +1,13 @@
-//! What a sweep produces: each cell's result and statistics ([`stats`]), the output
-//! tables and their column dictionary ([`columns`]), recorded trajectories
-//! ([`trajectory`]) and the run's metadata ([`run_info`]).
+//! What a sweep produces: each cell's result and statistics ([`stats`], with exact
+//! intervals from [`intervals`]), the output tables and their column dictionary
+//! ([`columns`]), recorded trajectories ([`trajectory`]) and the run's metadata
+//! ([`run_info`]).
 
 pub mod columns;
+pub mod intervals;
+pub mod rates;
 pub mod run_info;
+pub mod sampling;
 pub mod stats;
 pub mod trajectory;
 

@@ -3,6 +3,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::kernel::metrics::SampleMetrics;
+use crate::results::rates::ExposureSummary;
+use crate::results::sampling::{SamplingSummary, StopReason};
+use crate::study::Study;
 
 /// z for a two-sided 95 % interval, Φ⁻¹(0.975).
 pub const Z95: f64 = 1.959_963_984_540_054;
@@ -102,6 +105,12 @@ pub struct CellSummary {
     /// The same samples with the stabilizer off (when the study compares with it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub off: Option<OffSummary>,
+    /// Exposure mode's rates (when the study has `[exposure]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure: Option<ExposureSummary>,
+    /// Why the cell stopped and its exact intervals (when the study has `[sampling]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling: Option<SamplingSummary>,
 }
 
 /// A cell's statistics with the stabilizer off, on the same wave records.
@@ -196,7 +205,31 @@ impl CellSummary {
             rms_alpha_mean: mean(m.iter().map(|s| s.rms_alpha)).unwrap_or(0.0),
             control_effort_mean: mean(m.iter().map(|s| s.control_effort)).unwrap_or(0.0),
             off: OffSummary::of(m),
+            exposure: None,
+            sampling: None,
         }
+    }
+
+    /// [`CellSummary::of`] with what `study` adds: exposure mode's rates, and with
+    /// `[sampling]` the exact intervals and why the cell stopped (`stop`; a cell run to
+    /// its `samples` without a sequential rule is [`StopReason::Fixed`]).
+    pub fn of_study(study: &Study, m: &[SampleMetrics], stop: Option<StopReason>) -> Self {
+        let mut s = Self::of(m);
+        let sim = study.sim();
+        s.exposure = sim
+            .exposure
+            .as_ref()
+            .map(|e| ExposureSummary::of(m, e, sim.roll_period));
+        if study.spec().sampling.is_some() {
+            let runs = if sim.model.compare_off { 2.0 } else { 1.0 };
+            s.sampling = Some(SamplingSummary::of(
+                m,
+                stop.unwrap_or(StopReason::Fixed),
+                sim.dt,
+                runs,
+            ));
+        }
+        s
     }
 }
 

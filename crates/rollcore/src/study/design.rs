@@ -7,14 +7,29 @@ use crate::study::spec::Design;
 /// The uniforms in (0, 1) behind `d` sampled dimensions of the `n` samples of `cell`,
 /// `n × d` row-major, laid out by `design`. They depend only on (seed, cell, sample,
 /// dimension), never on scheduling.
+#[cfg(test)]
 pub(crate) fn uniforms(design: Design, seed: u64, cell: u64, n: usize, d: usize) -> Vec<f64> {
-    let mut u = vec![0.0; n * d];
+    uniforms_range(design, seed, cell, n, d, 0..n)
+}
+
+/// The rows `range` of [`uniforms`]: the same numbers, without computing the others
+/// (except a Latin hypercube's permutations, which span all `n`).
+pub(crate) fn uniforms_range(
+    design: Design,
+    seed: u64,
+    cell: u64,
+    n: usize,
+    d: usize,
+    range: std::ops::Range<usize>,
+) -> Vec<f64> {
+    let m = range.len();
+    let mut u = vec![0.0; m * d];
     match design {
         Design::Random => {
-            for j in 0..n {
+            for (r, j) in range.enumerate() {
                 let s = Stream::new(seed, cell, j as u32, Purpose::Draws);
                 for k in 0..d {
-                    u[j * d + k] = s.uniform(k as u32);
+                    u[r * d + k] = s.uniform(k as u32);
                 }
             }
         }
@@ -24,22 +39,22 @@ pub(crate) fn uniforms(design: Design, seed: u64, cell: u64, n: usize, d: usize)
                     n,
                     Stream::new(seed, cell, k as u32, Purpose::LatinPermutation),
                 );
-                for j in 0..n {
+                for (r, j) in range.clone().enumerate() {
                     let jitter =
                         Stream::new(seed, cell, j as u32, Purpose::Draws).uniform(k as u32);
-                    u[j * d + k] = (perm[j] as f64 + jitter) / n as f64;
+                    u[r * d + k] = (perm[j] as f64 + jitter) / n as f64;
                 }
             }
         }
         Design::Sobol => {
             let scramble = Stream::new(seed, cell, 0, Purpose::SobolScramble).word(0) as u32;
-            for j in 0..n {
+            for (r, j) in range.enumerate() {
                 let s = Stream::new(seed, cell, j as u32, Purpose::Draws);
                 for k in 0..d {
                     // 24 bits of scrambled Sobol, completed to full precision by a
                     // uniform jitter within the point's 2^-24 stratum.
                     let p = f64::from(sobol_burley::sample(j as u32, k as u32, scramble));
-                    u[j * d + k] = p + s.uniform(k as u32) * (1.0 / (1u64 << 24) as f64);
+                    u[r * d + k] = p + s.uniform(k as u32) * (1.0 / (1u64 << 24) as f64);
                 }
             }
         }
@@ -90,6 +105,15 @@ mod tests {
             assert_eq!(strata, (0..64).collect::<Vec<_>>());
         }
         assert!(u.iter().all(|&x| x > 0.0 && x < 1.0));
+    }
+
+    #[test]
+    fn a_range_of_rows_is_those_rows_of_the_whole() {
+        for design in [Design::Random, Design::Latin, Design::Sobol] {
+            let all = uniforms(design, 7, 3, 40, 3);
+            let part = uniforms_range(design, 7, 3, 40, 3, 13..29);
+            assert_eq!(part[..], all[13 * 3..29 * 3], "{design:?}");
+        }
     }
 
     #[test]

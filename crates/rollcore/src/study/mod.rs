@@ -16,6 +16,7 @@ pub mod params;
 pub mod spec;
 
 mod design;
+mod rare;
 mod validate;
 
 use serde::{Deserialize, Deserializer, Serialize};
@@ -27,8 +28,9 @@ use crate::model::controller::Gains;
 use crate::sample::{SampleKey, SampleParams, SimSettings};
 use params::{N_PARAMS, ParamDefault, ParamId};
 pub use spec::{
-    ActuatorSpec, BasinSpec, ControllerSpec, Design, EstimateSpec, GainSet, InitialSpec,
-    OutputSpec, Param, PlantSpec, SimSpec, StudySpec, WaveSpec,
+    ActuatorSpec, BasinSpec, ControllerSpec, Design, EstimateSpec, ExposureSpec, GainSet,
+    InitialSpec, OutputSpec, Param, PlantSpec, SamplingSpec, ShipSpec, SimSpec, StudySpec,
+    WaveSpec,
 };
 
 /// Upper bound on cells × samples, far beyond any real study, against typos like 1e15.
@@ -168,6 +170,7 @@ impl Study {
             .axes
             .iter()
             .fold(spec.gains.len() as f64, |n, a| n * a.values.len() as f64);
+        rare::ranges(&sim, &resolved, n_cells)?;
         Ok(Self {
             n_cells: n_cells as u64,
             sources: resolved.sources,
@@ -316,30 +319,41 @@ impl Study {
                 samples: self.per_cell,
             });
         }
-        Ok(self.cell_samples(cell).params[sample as usize])
+        let j = sample as usize;
+        Ok(self.cell_samples_range(cell, j..j + 1).params[0])
     }
 
     /// Parameters and draws of every sample of cell `index`.
     pub fn cell_samples(&self, index: u64) -> CellSamples {
+        self.cell_samples_range(index, 0..self.per_cell as usize)
+    }
+
+    /// Parameters and draws of samples `range` of cell `index` (within the cell's
+    /// samples): exactly those of [`Study::cell_samples`], computed alone.
+    pub fn cell_samples_range(&self, index: u64, range: std::ops::Range<usize>) -> CellSamples {
         let cell = self.cell(index);
         let g = &self.spec.gains[cell.gains];
         let gains = Gains { k1: g.k1, k2: g.k2 };
         let law = g.law_in(&self.spec);
         let n = self.per_cell as usize;
         let d = self.dims.len();
-        let u = design::uniforms(self.spec.design, self.spec.seed, index, n, d);
+        let u =
+            design::uniforms_range(self.spec.design, self.spec.seed, index, n, d, range.clone());
         let width = self.dims().len();
-        let mut draws = vec![0.0; n * width];
-        let mut params = Vec::with_capacity(n);
-        for j in 0..n {
+        let first = range.start;
+        let m = range.len();
+        let mut draws = vec![0.0; m * width];
+        let mut params = Vec::with_capacity(m);
+        for r in 0..m {
+            let j = first + r;
             let mut v = [0.0; N_PARAMS];
             for (k, source) in self.sources.iter().enumerate() {
                 v[k] = match *source {
                     Source::Fixed(x) => x,
                     Source::Axis(a) => self.axes[a].values[cell.coords[a]],
                     Source::Dim(i, dist) => {
-                        let x = dist.quantile(u[j * d + i]);
-                        draws[j * width + i] = x;
+                        let x = dist.quantile(u[r * d + i]);
+                        draws[r * width + i] = x;
                         x
                     }
                     // Resolved below, once the truth and the error are known.
@@ -362,11 +376,11 @@ impl Study {
                 }
             }
             if !self.basin.is_empty() {
-                let (a, r) = self.basin[j / self.spec.samples as usize];
+                let (a, rate) = self.basin[j / self.spec.samples as usize];
                 v[ParamId::Alpha0 as usize] = a;
-                v[ParamId::Rate0 as usize] = r;
-                draws[j * width + d] = a;
-                draws[j * width + d + 1] = r;
+                v[ParamId::Rate0 as usize] = rate;
+                draws[r * width + d] = a;
+                draws[r * width + d + 1] = rate;
             }
             let key = SampleKey {
                 seed: self.spec.seed,
@@ -396,7 +410,9 @@ impl Source {
     ) -> Source {
         match given {
             None => match def.default {
-                ParamDefault::Required => unreachable!("the schema requires `{}`", def.key),
+                // Only a white-noise sea may leave out a required key (wave.amplitude,
+                // wave.omega): validated before, and unused there.
+                ParamDefault::Required => Source::Fixed(0.0),
                 ParamDefault::Value(v) => Source::Fixed(v),
                 ParamDefault::Estimate {
                     truth,
@@ -490,7 +506,7 @@ mod tests {
 
     #[test]
     fn every_required_parameter_is_read_from_any_study_file() {
-        // The schema requires these keys, so `Source::of` never meets an absent one.
+        // Validation requires these keys (a white-noise sea excepted).
         let spec = study("random", 4).spec().clone();
         for def in params::PARAMS {
             if def.default == ParamDefault::Required {

@@ -183,13 +183,13 @@ param_table! {
     Amplitude {
         key: "wave.amplitude", domain: Domain::NONNEG, default: ParamDefault::Required,
         beyond_paper: false, batch: Some("amplitude"), label: "wave moment F", unit: "plant units",
-        read: |s| Some(&s.wave.amplitude), write: |p, v| p.wave.amplitude = v,
+        read: |s| s.wave.amplitude.as_ref(), write: |p, v| p.wave.amplitude = v,
         doc: "Wave moment amplitude F (in an irregular sea the significant amplitude 2 √m0).",
     }
     Omega {
         key: "wave.omega", domain: Domain::NONNEG, default: ParamDefault::Required,
         beyond_paper: false, batch: Some("omega"), label: "wave frequency Ω", unit: "× ω0",
-        read: |s| Some(&s.wave.omega), write: |p, v| p.wave.omega = v,
+        read: |s| s.wave.omega.as_ref(), write: |p, v| p.wave.omega = v,
         doc: "Wave frequency Ω over the natural roll frequency (in an irregular sea the peak frequency).",
     }
     Phase {
@@ -330,6 +330,12 @@ param_table! {
         beyond_paper: false, batch: None, label: "error of φ̂", unit: "rad",
         read: |s| s.estimate.phase_error.as_ref(), write: |_p, _v| {},
         doc: "Error e of the estimate φ̂ = φ0 + e, when estimate.phase is absent.",
+    }
+    S0 {
+        key: "wave.s0", domain: Domain::NONNEG, default: ParamDefault::Value(0.0),
+        beyond_paper: true, batch: None, label: "white-noise level S0", unit: "plant units² · 1/ω0",
+        read: |s| s.wave.s0.as_ref(), write: |p, v| p.extras.s0 = v,
+        doc: "Two-sided spectral density S0 of a white-noise moment, E[ξ(t) ξ(s)] = 2π S0 δ(t − s) (wave.spectrum = \"white_noise\").",
     }
 }
 

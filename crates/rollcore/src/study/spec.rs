@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::dist::Distribution;
 use crate::model::actuator_dynamics::ActuatorModel;
 use crate::model::controller::Law;
+use crate::model::sea::SeaModel;
 use crate::model::wave::WaveKind;
 
 /// One parameter of the study: fixed, a grid axis, or a per-sample distribution.
@@ -294,10 +295,12 @@ pub struct PlantSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaveSpec {
-    /// Moment amplitude F.
-    pub amplitude: Param,
-    /// Frequency ratio Ω.
-    pub omega: Param,
+    /// Moment amplitude F (required unless the sea is white noise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub amplitude: Option<Param>,
+    /// Frequency ratio Ω (required unless the sea is white noise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub omega: Option<Param>,
     /// Start phase φ0 (rad).
     #[serde(default = "zero")]
     pub phase: Param,
@@ -314,6 +317,20 @@ pub struct WaveSpec {
     /// Components of an irregular sea (default 64).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub components: Option<u32>,
+    /// Two-sided spectral density S0 of a white-noise moment (`spectrum = "white_noise"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub s0: Option<Param>,
+    /// How an irregular sea is realised: random phases (the default), random amplitudes
+    /// and phases, or a Markov shaping filter.
+    #[serde(default, skip_serializing_if = "is_random_phase")]
+    pub model: SeaModel,
+    /// States of a Markov sea's shaping filter (2, 4, 6 or 8; default 8).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub filter_order: Option<u32>,
+}
+
+fn is_random_phase(m: &SeaModel) -> bool {
+    *m == SeaModel::RandomPhase
 }
 
 fn is_regular(k: &WaveKind) -> bool {
@@ -495,6 +512,63 @@ impl Default for OutputSpec {
     }
 }
 
+/// The ship's physical data (more to come with real ships; today its roll period).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShipSpec {
+    /// Natural roll period T_n in seconds: one plant time unit (1/ω0) is T_n / (2π)
+    /// seconds, so rates and exposures can be given per hour.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_period: Option<f64>,
+}
+
+/// Exposure mode: each sample is one long stationary record; after a burn-in, its
+/// capsizes and up-crossings are counted over the exposure time.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExposureSpec {
+    /// Time discarded at the start of each record (a whole multiple of sim.dt, below
+    /// sim.duration); the exposure is the rest of the record.
+    #[serde(default)]
+    pub burn_in: f64,
+    /// Roll levels whose up-crossings are counted after the burn-in (at most 8,
+    /// increasing, below sim.capsize_threshold).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub levels: Vec<f64>,
+    /// An exposure time T (plant units) for the probability of at least one capsize in
+    /// it, 1 − exp(−r T).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<f64>,
+    /// The same exposure time in hours of ship time (needs ship.roll_period).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon_hours: Option<f64>,
+}
+
+/// Sequential sampling: blocks of samples in index order until the capsize estimate's
+/// 95 % interval is as narrow as asked, or a budget runs out. `samples` is the budget.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SamplingSpec {
+    /// Stop once the 95 % interval's half-width is at most this fraction of the
+    /// estimate (the capsize probability, or in exposure mode the capsize rate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relative_half_width: Option<f64>,
+    /// Stop once the half-width is at most this (a probability, or a rate per plant
+    /// time unit in exposure mode).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub absolute_half_width: Option<f64>,
+    /// Samples per block: the rule looks at the counts after each whole block.
+    #[serde(default = "default_block")]
+    pub block: u64,
+    /// A budget of sample-steps per cell (steps actually simulated, in whole blocks).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_sample_steps: Option<f64>,
+}
+
+fn default_block() -> u64 {
+    64
+}
+
 /// A study file, as the user writes it (the TOML schema of `rollcli sweep`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -536,4 +610,13 @@ pub struct StudySpec {
     /// Outputs to write.
     #[serde(default)]
     pub output: OutputSpec,
+    /// The ship's physical data.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ship: Option<ShipSpec>,
+    /// Exposure mode: long stationary records with a burn-in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure: Option<ExposureSpec>,
+    /// Sequential sampling with exact intervals.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling: Option<SamplingSpec>,
 }

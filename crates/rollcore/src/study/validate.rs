@@ -7,10 +7,12 @@ use crate::kernel::Kernel;
 use crate::model::actuator::MAX_TORQUE;
 use crate::model::actuator_dynamics::ActuatorModel;
 use crate::model::controller::{ControlMode, Gains, Law};
+use crate::model::markov_sea::DEFAULT_FILTER_ORDER;
 use crate::model::sea::{MAX_COMPONENTS, SeaState, Spectrum};
 use crate::model::wave::WaveKind;
 use crate::sample::{DEFAULT_COMPONENTS, ModelOptions, SettlingBand, SimSettings};
 use crate::study::params::{Domain, N_PARAMS, PARAMS, ParamDefault, ParamId};
+use crate::study::rare;
 use crate::study::spec::{BasinSpec, Design, GainSet, InitialSpec, Param, StudySpec};
 use crate::study::{Axis, MAX_AXIS_VALUES, MAX_TOTAL_SAMPLES, Source};
 
@@ -45,9 +47,19 @@ pub(super) fn settings(spec: &StudySpec) -> Result<(SimSettings, u64), ParamErro
             components: spec.wave.components.unwrap_or(DEFAULT_COMPONENTS),
             actuator: spec.actuator.model,
             compare_off: s.compare_off,
+            sea_model: spec.wave.model,
+            filter_order: spec.wave.filter_order.unwrap_or(DEFAULT_FILTER_ORDER),
         },
+        exposure: None,
+        roll_period: spec.ship.as_ref().and_then(|s| s.roll_period),
     };
     check_options(spec, &sim)?;
+    rare::check_seas(spec)?;
+    let sim = SimSettings {
+        exposure: rare::exposure(spec, &sim)?,
+        ..sim
+    };
+    rare::check_sampling(spec)?;
     let steps = sim.validate().map_err(|e| e.prefixed("sim."))?;
     Ok((sim, steps))
 }
@@ -126,7 +138,7 @@ pub(super) struct Resolved {
 
 impl Resolved {
     /// Smallest and largest value parameter `id` can take in the study.
-    fn bounds(&self, id: ParamId) -> (f64, f64) {
+    pub(super) fn bounds(&self, id: ParamId) -> (f64, f64) {
         match &self.given[id as usize] {
             Some(p) => p.bounds(),
             None => match id.def().default {
@@ -278,7 +290,7 @@ pub(super) fn ranges(
     r: &Resolved,
     basin: &[(f64, f64)],
 ) -> Result<(), ParamError> {
-    if sim.model.sea.is_irregular() {
+    if sim.model.sea.has_spectrum() {
         for (k, what) in [
             (
                 ParamId::Amplitude,
@@ -351,7 +363,7 @@ pub(super) fn step_size(
 ) -> Result<(), ParamError> {
     let (beta_lo, beta_hi) = r.bounds(ParamId::Beta);
     let mut fastest = (r.hi(ParamId::Omega), "wave.omega");
-    if sim.model.sea.is_irregular() {
+    if sim.model.sea.has_spectrum() {
         // The highest component of the spectrum's band.
         fastest = (
             SeaState {
@@ -461,7 +473,7 @@ pub(super) fn kernel(spec: &StudySpec, sim: &SimSettings, r: &Resolved) -> Kerne
         };
         r.bounds(d.id) == (v, v)
     });
-    if !sim.model.beyond_paper() && paper_laws && paper_values {
+    if !sim.model.beyond_paper() && sim.exposure.is_none() && paper_laws && paper_values {
         Kernel::Paper
     } else {
         Kernel::Detailed
@@ -482,15 +494,15 @@ fn check_options(spec: &StudySpec, sim: &SimSettings) -> Result<(), ParamError> 
         ));
     }
     if let Some(c) = spec.wave.components
-        && !irregular
+        && !(spec.wave.spectrum.has_spectrum() && spec.wave.model.has_components())
     {
         return Err(ParamError::range(
             "wave.components",
             f64::from(c),
-            "no wave.components unless wave.spectrum is \"jonswap\" or \"pierson_moskowitz\" (a regular wave has one)",
+            "no wave.components unless wave.spectrum is \"jonswap\" or \"pierson_moskowitz\" and wave.model is \"random_phase\" or \"random_amplitude\" (a regular wave has one, white noise and a Markov sea none)",
         ));
     }
-    if irregular && spec.wave.phase != Param::Fixed(0.0) {
+    if spec.wave.spectrum.has_spectrum() && spec.wave.phase != Param::Fixed(0.0) {
         return Err(ParamError::invalid(
             "wave.phase",
             spec.wave.phase.to_string(),
@@ -570,7 +582,10 @@ fn check_options(spec: &StudySpec, sim: &SimSettings) -> Result<(), ParamError> 
             "no actuator.phase_error unless actuator.model = \"mechanism\" (the ideal model has no rotor angles)",
         ));
     }
-    if sim.model.sea.is_irregular() && !(1..=MAX_COMPONENTS).contains(&sim.model.components) {
+    if sim.model.sea.has_spectrum()
+        && sim.model.sea_model.has_components()
+        && !(1..=MAX_COMPONENTS).contains(&sim.model.components)
+    {
         return Err(ParamError::range(
             "wave.components",
             f64::from(sim.model.components),

@@ -1,0 +1,193 @@
+//! The random-amplitude spectral sea (`wave.model = "random_amplitude"`): each component
+//! a_i cos ω_i t + b_i sin ω_i t with a_i, b_i independent N(0, v_i), i.e. amplitude
+//! R_i = √(2 v_i) √(−ln U_i) (Rayleigh) and a uniform phase.
+//!
+//! The frequencies and phases are those of the random-phase sea ([`SeaState::realize`]:
+//! the same uniforms of the same stream), so the two models of one sample are paired; the
+//! amplitudes take one more uniform per component, from [`Purpose::SeaAmplitudes`]
+//! (component i: word i mod 2 of block ⌊i/2⌋).
+//!
+//! The variance of component i is v_i = ∫_bin S dω, the spectrum's integral over its bin
+//! (not S(ω_i) Δω at the jittered frequency): then Σ v_i = m0 for every jitter, and
+//! conditionally on the frequencies the record is a Gaussian process with covariance
+//! Σ v_i cos(ω_i τ), so its value at any time is exactly N(0, m0). (With S(ω_i) Δω the
+//! total would vary with the jitter, and the record would be a scale mixture of normals
+//! with too heavy a tail.) Its ensemble spectrum is S averaged over each bin.
+
+use crate::model::sea::{SeaState, Spectrum, simpson};
+use crate::model::wave::RegularWave;
+use crate::rng::{Purpose, Stream};
+
+/// Simpson intervals of the bin integrals over the whole band, at least (as many as the
+/// spectrum's normalisation uses on either side of the peak).
+const BAND_INTERVALS: u32 = 4096;
+
+/// The variance v_i = ∫_bin S dω of each of the sea's N equal bins of its band, by
+/// composite Simpson in each bin (the bin holding ω_p split there, where JONSWAP's σ
+/// jumps), scaled so that Σ v_i = m0 to round-off.
+pub fn bin_variances(sea: &SeaState) -> Vec<f64> {
+    let (lo, hi) = sea.band();
+    let n = sea.components.max(1);
+    let width = (hi - lo) / f64::from(n);
+    let per_bin = 2 * BAND_INTERVALS.div_ceil(2 * n).max(1) as usize;
+    let p = sea.peak_omega;
+    let spectrum: Spectrum = sea.spectrum;
+    let f = |w: f64| spectrum.shape(w, p);
+    let raw: Vec<f64> = (0..n)
+        .map(|i| {
+            let a = lo + f64::from(i) * width;
+            let b = if i + 1 == n {
+                hi
+            } else {
+                lo + f64::from(i + 1) * width
+            };
+            if a < p && p < b {
+                simpson(f, a, p, per_bin) + simpson(f, p, b, per_bin)
+            } else {
+                simpson(f, a, b, per_bin)
+            }
+        })
+        .collect();
+    let total = raw.iter().sum::<f64>();
+    let m0 = sea.variance();
+    raw.iter().map(|r| m0 * (r / total)).collect()
+}
+
+/// The components of one sample's record: frequencies and phases from `phases` (as the
+/// random-phase sea draws them), amplitudes √(2 v_i) √(−ln U_i) with U_i from the
+/// sample's [`Purpose::SeaAmplitudes`] stream `amplitudes`, and `v` from
+/// [`bin_variances`].
+pub fn realize_random_amplitude(
+    sea: &SeaState,
+    phases: &Stream,
+    amplitudes: &Stream,
+    v: &[f64],
+) -> Vec<RegularWave> {
+    let (lo, hi) = sea.band();
+    let width = (hi - lo) / f64::from(sea.components);
+    let mut pair = (0.0, 0.0);
+    (0..sea.components)
+        .map(|i| {
+            if i % 2 == 0 {
+                pair = amplitudes.block_pair(u64::from(i / 2));
+            }
+            let u = if i % 2 == 0 { pair.0 } else { pair.1 };
+            let omega = lo + (f64::from(i) + phases.uniform(2 * i)) * width;
+            RegularWave {
+                amplitude: (2.0 * v[i as usize]).sqrt() * (-libm::log(u)).sqrt(),
+                omega,
+                phase: std::f64::consts::TAU * phases.uniform(2 * i + 1),
+                ramp_time: sea.ramp_time,
+            }
+        })
+        .collect()
+}
+
+/// The record of a sample's random-amplitude sea drawn from its key's streams.
+pub(crate) fn realize_for(
+    sea: &SeaState,
+    key: &crate::sample::SampleKey,
+    v: &[f64],
+) -> Vec<RegularWave> {
+    realize_random_amplitude(
+        sea,
+        &key.stream(Purpose::SeaPhases),
+        &key.stream(Purpose::SeaAmplitudes),
+        v,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sea(spectrum: Spectrum, components: u32) -> SeaState {
+        SeaState {
+            spectrum,
+            significant_amplitude: 0.2,
+            peak_omega: 0.85,
+            components,
+            ramp_time: 0.0,
+        }
+    }
+
+    #[test]
+    fn bin_variances_sum_to_m0_and_follow_the_spectrum() {
+        for spectrum in [Spectrum::PiersonMoskowitz, Spectrum::Jonswap { gamma: 3.3 }] {
+            for n in [1, 7, 64, 500] {
+                let s = sea(spectrum, n);
+                let v = bin_variances(&s);
+                let total: f64 = v.iter().sum();
+                // Scaled to the total: exact up to the rounding of n additions.
+                assert!(
+                    (total / s.variance() - 1.0).abs() < 1e-13,
+                    "{spectrum:?} {n}"
+                );
+                assert!(v.iter().all(|&x| x > 0.0));
+            }
+            // Each bin against its own integral of the normalised density by a 16×
+            // finer Simpson rule (error 16⁴ ≈ 65 000× smaller): the two agree to the
+            // coarse rule's error, < 1e-9 of the bin's value at 4096 intervals.
+            let s = sea(spectrum, 64);
+            let v = bin_variances(&s);
+            let (lo, hi) = s.band();
+            let width = (hi - lo) / 64.0;
+            let norm = s.normalisation();
+            let p = s.peak_omega;
+            let d = |w: f64| norm * spectrum.shape(w, p);
+            for (i, &vi) in v.iter().enumerate() {
+                let (a, b) = (lo + i as f64 * width, lo + (i + 1) as f64 * width);
+                let fine = if a < p && p < b {
+                    simpson(d, a, p, 1024) + simpson(d, p, b, 1024)
+                } else {
+                    simpson(d, a, b, 1024)
+                };
+                // The normalisation (Simpson over the band) and the bins' total differ
+                // by < 1e-10 of m0.
+                assert!(
+                    (vi - fine).abs() < 1e-9 * fine + 1e-10 * s.variance(),
+                    "bin {i}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn frequencies_and_phases_are_the_random_phase_seas() {
+        let s = sea(Spectrum::Jonswap { gamma: 3.3 }, 64);
+        let phases = Stream::new(3, 1, 4, Purpose::SeaPhases);
+        let amps = Stream::new(3, 1, 4, Purpose::SeaAmplitudes);
+        let a = s.realize(&phases);
+        let b = realize_random_amplitude(&s, &phases, &amps, &bin_variances(&s));
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!((x.omega, x.phase), (y.omega, y.phase));
+            assert_ne!(x.amplitude, y.amplitude);
+        }
+    }
+
+    #[test]
+    fn squared_amplitudes_average_to_twice_the_bin_variance() {
+        // E[R²] = 2 v E[−ln U] = 2 v. Over 4000 samples of component i, the mean of
+        // R²/(2 v) is 1 with standard error 1/√4000 = 0.016 (−ln U is Exp(1), variance
+        // 1): 4 standard errors is 0.063.
+        let s = sea(Spectrum::PiersonMoskowitz, 8);
+        let v = bin_variances(&s);
+        let n = 4000;
+        let mut sums = [0.0; 8];
+        for j in 0..n {
+            let rec = realize_random_amplitude(
+                &s,
+                &Stream::new(1, 0, j, Purpose::SeaPhases),
+                &Stream::new(1, 0, j, Purpose::SeaAmplitudes),
+                &v,
+            );
+            for (k, w) in rec.iter().enumerate() {
+                sums[k] += w.amplitude * w.amplitude / (2.0 * v[k]);
+            }
+        }
+        for (k, sum) in sums.iter().enumerate() {
+            let mean = sum / f64::from(n);
+            assert!((mean - 1.0).abs() < 0.063, "component {k}: {mean}");
+        }
+    }
+}
