@@ -4,10 +4,11 @@
 //! 1, 2, 3", SC'11) maps a 128-bit counter and a 64-bit key to 128 random bits with no
 //! state, so any draw of any sample can be computed independently of scheduling.
 
-const M0: u32 = 0xD251_1F53;
-const M1: u32 = 0xCD9E_8D57;
-const W0: u32 = 0x9E37_79B9;
-const W1: u32 = 0xBB67_AE85;
+/// Philox4x32's multipliers and Weyl key increments.
+pub(crate) const M0: u32 = 0xD251_1F53;
+pub(crate) const M1: u32 = 0xCD9E_8D57;
+pub(crate) const W0: u32 = 0x9E37_79B9;
+pub(crate) const W1: u32 = 0xBB67_AE85;
 
 /// The Philox4x32-10 block function.
 pub fn philox4x32_10(counter: [u32; 4], key: [u32; 2]) -> [u32; 4] {

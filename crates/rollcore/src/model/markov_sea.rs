@@ -25,17 +25,18 @@
 //!
 //! **Random numbers.** Half step m of the sample (m = 2 n + {0, 1} in step n) takes blocks
 //! m ⌈n_f/2⌉ + j, j < ⌈r/2⌉, of the sample's [`Purpose::SeaNoise`] stream (two normals
-//! each); the start takes blocks j < ⌈n_f/2⌉ of [`Purpose::SeaState`]. A lane's numbers
+//! each, AS 241's quantile: [`crate::normals`]); the start takes blocks j < ⌈n_f/2⌉ of
+//! [`Purpose::SeaState`]. A lane's numbers
 //! depend only on its own sample, so the state of a path can be stopped at any step and
 //! continued with fresh noise.
 
-use crate::dist::normal_quantile;
 use crate::lane::{Lane, Mask};
 use crate::model::shaping_tables::{
     FILTER2, FILTER2_J, FILTER4, FILTER4_J, FILTER6, FILTER6_J, FILTER8, FILTER8_J,
 };
 use crate::model::wave::{RampLanes, RegularWave};
-use crate::rng::{Purpose, Stream};
+use crate::normals::{NormalLanes, normal_quantile_as241};
+use crate::rng::Purpose;
 use crate::sample::SampleKey;
 
 /// The filter orders with a fitted table.
@@ -549,10 +550,9 @@ pub(crate) struct MarkovSeaLanes<L: Lane> {
     /// Lanes whose noise factor has more than k columns.
     has_column: [L::Mask; MAX_ORDER],
     columns: usize,
-    ranks: Vec<usize>,
     c: [L; MAX_ORDER],
     current: L,
-    streams: Vec<Stream>,
+    normals: NormalLanes,
     ramp: RampLanes<L>,
     ramp_until: f64,
     dt: f64,
@@ -589,7 +589,6 @@ impl<L: Lane> MarkovSeaLanes<L> {
         let mut c = [zero; MAX_ORDER];
         let mut z = [zero; MAX_ORDER];
         let columns = filters.iter().map(|f| f.rank).max().unwrap_or(0);
-        let streams: Vec<Stream> = keys.iter().map(|k| k.stream(Purpose::SeaNoise)).collect();
         let blocks = n.div_ceil(2) as u64;
         for r in 0..n {
             for k in 0..n {
@@ -605,8 +604,8 @@ impl<L: Lane> MarkovSeaLanes<L> {
             let mut eps = [0.0; MAX_ORDER];
             for j in 0..f.start_rank.div_ceil(2) {
                 let (u1, u2) = s.block_pair(j as u64);
-                eps[2 * j] = normal_quantile(u1);
-                eps[2 * j + 1] = normal_quantile(u2);
+                eps[2 * j] = normal_quantile_as241(u1);
+                eps[2 * j + 1] = normal_quantile_as241(u2);
             }
             for r in 0..n {
                 let mut v = 0.0;
@@ -631,10 +630,9 @@ impl<L: Lane> MarkovSeaLanes<L> {
             noise,
             has_column,
             columns,
-            ranks: filters.iter().map(|f| f.rank).collect(),
             c,
             current,
-            streams,
+            normals: NormalLanes::new(keys, Purpose::SeaNoise),
             ramp: RampLanes::new(waves),
             ramp_until: if longest > 0.0 {
                 longest * (1.0 + 1e-9) + dt
@@ -653,13 +651,12 @@ impl<L: Lane> MarkovSeaLanes<L> {
         let zero = L::splat(0.0);
         let mut eps = [zero; MAX_ORDER];
         let base = m * self.blocks;
-        for i in 0..L::LANES {
-            let pairs = self.ranks[i].div_ceil(2);
-            for j in 0..pairs {
-                let (u1, u2) = self.streams[i].block_pair(base + j as u64);
-                eps[2 * j].replace(i, normal_quantile(u1));
-                eps[2 * j + 1].replace(i, normal_quantile(u2));
-            }
+        // Every lane draws the pairs the widest noise factor needs; a lane of lower
+        // rank ignores the rest (its sums skip those columns).
+        for j in 0..self.columns.div_ceil(2) {
+            let (a, b) = self.normals.pair(base + j as u64);
+            eps[2 * j] = a;
+            eps[2 * j + 1] = b;
         }
         let mut next = [zero; MAX_ORDER];
         for r in 0..n {

@@ -15,11 +15,12 @@
 //! is of weak order 2 (its stationary Var α' is high by c² h²/3, its Var α by only
 //! k (k − c²) h⁴/24), keeps RK4's stability, and is RK4 itself when σ = 0. Z1 and Z2 are
 //! the two halves of one Philox block per step, from the sample's
-//! [`Purpose::ForceNoise`] stream (block = step), through [`normal_quantile`].
+//! [`Purpose::ForceNoise`] stream (block = step), through AS 241's quantile
+//! ([`crate::normals`]).
 
-use crate::dist::normal_quantile;
 use crate::lane::Lane;
-use crate::rng::{Purpose, Stream};
+use crate::normals::NormalLanes;
+use crate::rng::Purpose;
 use crate::sample::SampleKey;
 
 /// σ = √(2π S0): the diffusion coefficient of white noise of two-sided density `s0`.
@@ -36,7 +37,7 @@ pub fn half_kick(s0: f64, dt: f64) -> f64 {
 pub(crate) struct KickLanes<L> {
     /// σ √(h/2) per lane.
     pub(crate) scale: L,
-    streams: Vec<Stream>,
+    normals: NormalLanes,
 }
 
 impl<L: Lane> KickLanes<L> {
@@ -45,7 +46,7 @@ impl<L: Lane> KickLanes<L> {
     pub(crate) fn new(s0: &[f64], keys: &[SampleKey], dt: f64) -> Self {
         Self {
             scale: L::from_fn(|i| half_kick(s0[i], dt)),
-            streams: keys.iter().map(|k| k.stream(Purpose::ForceNoise)).collect(),
+            normals: NormalLanes::new(keys, Purpose::ForceNoise),
         }
     }
 
@@ -53,14 +54,7 @@ impl<L: Lane> KickLanes<L> {
     /// block `n` of the lane's stream through Φ⁻¹.
     #[inline(always)]
     pub(crate) fn normals(&self, n: u64) -> (L, L) {
-        let mut z1 = L::splat(0.0);
-        let mut z2 = z1;
-        for i in 0..L::LANES {
-            let (u1, u2) = self.streams[i].block_pair(n);
-            z1.replace(i, normal_quantile(u1));
-            z2.replace(i, normal_quantile(u2));
-        }
-        (z1, z2)
+        self.normals.pair(n)
     }
 }
 
