@@ -76,7 +76,7 @@ pub struct ExposureSummary {
     pub burn_in_capsizes: u64,
     /// The capsize rate per plant time unit (None when no exposure was observed).
     pub rate: Option<Rate>,
-    /// Hours of ship time per plant time unit, 2π / (3600 T_n), with the ship's roll
+    /// Hours of ship time per plant time unit, T_n / (2π · 3600), with the ship's roll
     /// period T_n.
     pub hours_per_time_unit: Option<f64>,
     /// The probability of at least one capsize in the horizon: (estimate, low, high).

@@ -1,0 +1,357 @@
+//! Rare events: exposure mode's up-crossing counts on white noise and on a Markov sea
+//! against exact Gaussian oracles, the sequential sampler's coverage of a known capsize
+//! probability, its agreement with fixed-size sampling, and the CLI's exposure columns.
+//!
+//! The oracle values are derived independently of the code (closed forms, discrete
+//! Lyapunov equations of the integrator's own Gaussian chain, Owen's T, 1-D quadrature at
+//! 40 digits); each tolerance is derived in a comment.
+
+use std::collections::HashMap;
+
+use crate::support::{read_csv, rollcli, run_study, study, write_config};
+use rollcore::intervals::clopper_pearson;
+use rollcore::{CellResult, StopReason};
+
+/// An exposure study of the linear closed loop α'' + (β + k1) α' + (1 + k2) α = M: the
+/// law `no_feedforward` cancels α², and with torque_scale = 1 the actuator's bound
+/// (2 m |A| B ω_max² = 2.25·10⁵) is never reached, so the loop is linear and Gaussian.
+fn linear_exposure(samples: u64, dt: f64, duration: f64, wave: &str, rest: &str) -> String {
+    format!(
+        r#"
+seed = 7
+samples = {samples}
+[sim]
+dt = {dt}
+duration = {duration}
+[plant]
+beta = 0.1
+[wave]
+{wave}
+[actuator]
+mass = 15.0
+arm = 3.0
+eccentricity = 1.0
+omega_max = 50.0
+{rest}
+"#
+    )
+}
+
+/// The up-crossing rates of the levels of a one-cell exposure study.
+fn crossing_rates(cells: &[CellResult]) -> Vec<f64> {
+    assert_eq!(cells.len(), 1);
+    let e = cells[0]
+        .summary
+        .exposure
+        .as_ref()
+        .expect("exposure summary");
+    assert_eq!(
+        e.capsized + e.burn_in_capsizes,
+        0,
+        "the levels sit far below capsize"
+    );
+    e.levels.iter().map(|l| l.rate).collect()
+}
+
+/// Case W: white noise of two-sided density S0 = 0.16/(2π) (σ² = 2π S0 = 0.16) on
+/// c = β + k1 = 2, k = 1 + k2 = 4, so σ_α = √(σ²/(2ck)) = 0.1 and σ_α' = 0.2 exactly.
+/// The oracle is the exact up-crossing rate of the kick–RK4–kick chain at h = 0.05: its
+/// stationary covariance Σ_h solves the discrete Lyapunov equation of the scheme, the
+/// chain is Gaussian, so P(α_n < a ≤ α_(n+1)) = 2 T(a/s, √((1−ρ)/(1+ρ))) (Owen's T) with
+/// s² = Σ_h,11 and ρ the lag-one correlation; per unit time 4.29889738·10⁻² at a = 2σ and
+/// 3.52142248·10⁻³ at 3σ (Rice's continuous rates are 0.2 % and 0.4 % higher).
+///
+/// Tolerance: R = 2000 records of exposure 1000 after a burn-in of 20 (the transient
+/// decays like e^(−c t) = 4·10⁻¹⁸). The expected counts are μ = 85 977.9 and 7042.8; the
+/// counts' variance is D μ with the dispersion D = 0.93 (2σ) and 1.01 (3σ) of the chain's
+/// crossings, so 4 standard errors are 4 √(D μ)/μ = 1.36 % and 4.79 % (false alarm
+/// ≈ 6·10⁻⁵ each). A σ off by √2, or Euler–Maruyama's +11 % in Var α, fails by far.
+#[test]
+fn white_noise_crossings_match_the_integrators_exact_gaussian_rate() {
+    let s = study(&linear_exposure(
+        2000,
+        0.05,
+        1020.0,
+        "spectrum = \"white_noise\"\ns0 = 0.025464790894703253",
+        "[exposure]\nburn_in = 20.0\nlevels = [0.2, 0.3]\n\
+         [[gains]]\nname = \"linear\"\nk1 = 1.9\nk2 = 3.0\nlaw = \"no_feedforward\"\n",
+    ));
+    let rates = crossing_rates(&run_study(&s));
+    for (got, want, tol) in [
+        (rates[0], 4.298_897_38e-2, 0.0136),
+        (rates[1], 3.521_422_48e-3, 0.0479),
+    ] {
+        assert!(
+            (got / want - 1.0).abs() <= tol,
+            "up-crossing rate {got} vs {want} (tolerance {tol})"
+        );
+    }
+}
+
+/// Case J: a JONSWAP γ = 3.3 Markov sea (order 8) of significant amplitude 0.1 at
+/// ω_p = 0.85 on c = 0.4, k = 1. The sea and the plant form one linear Gaussian system,
+/// whose stationary law solves the augmented continuous Lyapunov equation:
+/// σ_α = 1.025628757205·10⁻¹, σ_α' = 9.444217807609·10⁻², so Rice's
+/// ν⁺(a) = σ_α'/(2π σ_α) exp(−a²/(2σ_α²)) gives 1.9833847649·10⁻² at a = 2σ_α and
+/// 1.6280613570·10⁻³ at 3σ_α. The sampled record is exactly the filter's process at the
+/// grid (exact transition and noise covariance), and for this smooth response the grid
+/// misses crossings only at O(h²): −0.036 % and −0.08 % at h = 0.05, less at h = 0.04
+/// (the step the dt check asks for).
+///
+/// Tolerance: R = 1000 records of exposure 1000 after a burn-in of 40 (the plant's
+/// variance transient decays like e^(−c t) = 10⁻⁷; the sea starts stationary). The counts
+/// clump (dispersion D = 1.58 at 2σ, 1.49 at 3σ), so 4 standard errors are
+/// 4 √(D μ)/μ = 3.56 % and 12.1 % with μ = 19 834 and 1628; plus 0.1 % for the grid.
+#[test]
+fn markov_sea_crossings_match_rice_for_the_exact_gaussian_response() {
+    let (sa, sv) = (1.025_628_757_205e-1_f64, 9.444_217_807_609e-2_f64);
+    let rice = |a: f64| sv / (2.0 * std::f64::consts::PI * sa) * (-a * a / (2.0 * sa * sa)).exp();
+    let s = study(&linear_exposure(
+        1000,
+        0.04,
+        1040.0,
+        "spectrum = \"jonswap\"\nmodel = \"markov\"\namplitude = 0.1\nomega = 0.85\ngamma = 3.3",
+        &format!(
+            "[exposure]\nburn_in = 40.0\nlevels = [{}, {}]\n\
+             [[gains]]\nname = \"linear\"\nk1 = 0.3\nk2 = 0.0\nlaw = \"no_feedforward\"\n",
+            2.0 * sa,
+            3.0 * sa
+        ),
+    ));
+    let want = [rice(2.0 * sa), rice(3.0 * sa)];
+    assert!((want[0] / 1.983_384_764_9e-2 - 1.0).abs() < 1e-9);
+    assert!((want[1] / 1.628_061_357_0e-3 - 1.0).abs() < 1e-9);
+    let rates = crossing_rates(&run_study(&s));
+    for (got, want, tol) in [(rates[0], want[0], 0.0366), (rates[1], want[1], 0.122)] {
+        assert!(
+            (got / want - 1.0).abs() <= tol,
+            "up-crossing rate {got} vs Rice {want} (tolerance {tol})"
+        );
+    }
+}
+
+/// The known-p case: β = 0, calm, stabilizer off, α0 and α0' independent N(0, 0.3²).
+/// H = α'²/2 + α²/2 − α³/3 is conserved, and a sample escapes over the hilltop (α = 1)
+/// iff H > 1/6 or α0 ≥ 1 (or α0 ≤ −½, where V ≥ 1/6), so
+/// p = Φ(−0.5/s) + Φ̄(1/s) + ∫_{−1/2}^{1} φ_s(α) 2 Φ̄(√(2(1/6 − V(α)))/s) dα
+///   = 0.148406602343397 (s = 0.3, quadrature at relative 10⁻¹³).
+/// RK4 at dt = 0.05 over T = 60 misclassifies a probability ≤ 4·10⁻⁸ (its numerical escape
+/// boundary lies within 2.4·10⁻⁸ of H = 1/6, where H has density 1.67). The threshold is
+/// 3 so that every drawn α0 (|α0| ≤ 9.1 s = 2.7) starts inside it; an escaping path
+/// passes α = 1 and runs off to +∞, crossing 3 within O(1) time, so the classification is
+/// the same as at threshold 1.
+const KNOWN_P: f64 = 0.148_406_602_343_397;
+
+fn known_p_study(repetitions: usize, sampling: &str, samples: u64) -> String {
+    format!(
+        r#"
+seed = 11
+samples = {samples}
+[sim]
+dt = 0.05
+duration = 60.0
+capsize_threshold = 3.0
+[plant]
+beta = 0.0
+[wave]
+amplitude = 0.0
+omega = 1.0
+[initial]
+alpha = {{ dist = "normal", mean = 0.0, std = 0.3 }}
+rate = {{ dist = "normal", mean = 0.0, std = 0.3 }}
+[controller]
+law = "off"
+[actuator]
+mass = {{ from = 1.0, to = {repetitions}.0, steps = {repetitions} }}
+arm = 3.0
+eccentricity = 1.0
+omega_max = 50.0
+{sampling}
+"#
+    )
+}
+
+/// Coverage by repetition: R = 200 cells (with the stabilizer off the rotor mass does
+/// nothing, so every cell is an independent repetition of the same p on its own streams),
+/// each sampled in blocks of 64 until the Clopper–Pearson half-width is 20 % of p̂, budget
+/// 2²⁰. Dynamic programming over the blocks gives the exact law of the stop: coverage
+/// c = 0.95215 and E[n] = 617.0. The number C of covering intervals is Binomial(200, c):
+/// accept C ∈ [177, 200], its exact 5·10⁻⁵ quantiles (false alarm 3.6·10⁻⁵; a coverage of
+/// 0.80 fails with probability > 0.9999). The mean n must lie within 4 standard errors
+/// (from the sample SD) of 617.0.
+#[test]
+fn the_sequential_interval_covers_a_known_probability_at_its_exact_rate() {
+    let r = 200;
+    let s = study(&known_p_study(
+        r,
+        "[sampling]\nrelative_half_width = 0.2\nblock = 64",
+        1 << 20,
+    ));
+    let cells = run_study(&s);
+    assert_eq!(cells.len(), r);
+    let mut covered = 0;
+    let mut ns = Vec::new();
+    for c in &cells {
+        let sm = c.summary.sampling.as_ref().expect("sampling summary");
+        assert_eq!(sm.stop_reason, StopReason::RelativeTarget);
+        covered += usize::from(sm.capsize_cp_low <= KNOWN_P && KNOWN_P <= sm.capsize_cp_high);
+        ns.push(c.summary.n as f64);
+    }
+    assert!(
+        (177..=200).contains(&covered),
+        "{covered} of {r} intervals cover p"
+    );
+    let mean = ns.iter().sum::<f64>() / r as f64;
+    let sd = (ns.iter().map(|n| (n - mean).powi(2)).sum::<f64>() / (r - 1) as f64).sqrt();
+    assert!(
+        (mean - 617.0).abs() <= 4.0 * sd / (r as f64).sqrt(),
+        "mean samples {mean} (sd {sd}) vs 617.0"
+    );
+}
+
+/// The adaptive sampler is the rule applied to the prefix of a fixed-size run: each
+/// sample has the same streams in both, so the stopped cell's samples must be bit-equal
+/// to the first n of the fixed run, and n the first whole block at which an independent
+/// evaluation of the rule (Clopper–Pearson half-width ≤ ρ p̂, k > 0) stops.
+#[test]
+fn the_adaptive_sampler_is_the_rule_applied_to_a_fixed_runs_prefix() {
+    let (block, rho, budget) = (32_u64, 0.25, 2048_u64);
+    let fixed = run_study(&study(&known_p_study(
+        4,
+        &format!("[sampling]\nblock = {block}"),
+        budget,
+    )));
+    let adaptive = run_study(&study(&known_p_study(
+        4,
+        &format!("[sampling]\nblock = {block}\nrelative_half_width = {rho}"),
+        budget,
+    )));
+    for (f, a) in fixed.iter().zip(&adaptive) {
+        assert_eq!(
+            f.summary.sampling.as_ref().map(|s| s.stop_reason),
+            Some(StopReason::Fixed)
+        );
+        assert_eq!(f.metrics.len() as u64, budget);
+        let mut stop = budget;
+        let mut k = 0;
+        for (i, m) in f.metrics.iter().enumerate() {
+            k += u64::from(m.capsized);
+            let n = i as u64 + 1;
+            if n % block == 0 {
+                let (lo, hi) = clopper_pearson(k, n);
+                if k > 0 && 0.5 * (hi - lo) <= rho * k as f64 / n as f64 {
+                    stop = n;
+                    break;
+                }
+            }
+        }
+        assert!(stop < budget, "the rule stops well within the budget");
+        assert_eq!(a.metrics.len() as u64, stop, "cell {}", a.index);
+        assert_eq!(
+            a.summary.sampling.as_ref().map(|s| s.stop_reason),
+            Some(StopReason::RelativeTarget)
+        );
+        assert_eq!(&f.metrics[..stop as usize], &a.metrics[..]);
+        assert_eq!(&f.samples.params[..stop as usize], &a.samples.params[..]);
+    }
+}
+
+/// The CLI end to end: a white-noise exposure study with a roll period and sequential
+/// sampling writes the same summary for 1 and 2 threads, and its per-hour columns are
+/// the per-unit ones times 3600 · 2π / T_n (one plant time unit is T_n/(2π) s).
+#[test]
+fn an_exposure_sweep_reports_rates_per_hour_identically_for_any_thread_count() {
+    let text = linear_exposure(
+        256,
+        0.05,
+        300.0,
+        "spectrum = \"white_noise\"\ns0 = [0.002, 0.004]",
+        "[ship]\nroll_period = 10.0\n\
+         [exposure]\nburn_in = 20.0\nlevels = [0.3, 0.5]\nhorizon_hours = 1.0\n\
+         [sampling]\nrelative_half_width = 0.3\nblock = 64\n\
+         [output]\nsamples = true\n\
+         [[gains]]\nname = \"off\"\nk1 = 0.0\nk2 = 0.0\nlaw = \"off\"\n\
+         [[gains]]\nname = \"pd\"\nk1 = 1.0\nk2 = 1.0\nlaw = \"no_feedforward\"\n",
+    );
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_config(dir.path(), &text);
+    let mut summaries = Vec::new();
+    for threads in ["1", "2"] {
+        let out = format!("out{threads}");
+        let o = rollcli(
+            dir.path(),
+            &[
+                "sweep",
+                "study.toml",
+                "-o",
+                &out,
+                "--threads",
+                threads,
+                "--quiet",
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        summaries.push(std::fs::read(dir.path().join(&out).join("summary.csv")).expect("read"));
+    }
+    assert_eq!(
+        summaries[0], summaries[1],
+        "1 and 2 threads agree byte for byte"
+    );
+    let (header, rows) = read_csv(&dir.path().join("out1/summary.csv"));
+    let (sheader, srows) = read_csv(&dir.path().join("out1/samples.csv"));
+    let hours_per_unit = 10.0 / (2.0 * std::f64::consts::PI * 3600.0);
+    for row in &rows {
+        let v: HashMap<&str, &str> = header
+            .iter()
+            .map(String::as_str)
+            .zip(row.iter().map(String::as_str))
+            .collect();
+        let f = |k: &str| -> f64 { v[k].parse().unwrap_or_else(|_| panic!("{k} = {}", v[k])) };
+        // Exact conversions: a factor of two floating-point products, within 4 ulp.
+        let close = |a: f64, b: f64| (a - b).abs() <= 4.0 * f64::EPSILON * a.abs().max(b.abs());
+        assert!(close(
+            f("exposure_hours"),
+            f("exposure_time") * hours_per_unit
+        ));
+        for c in ["", "_ci_low", "_ci_high", "_upper_95"] {
+            assert!(close(
+                f(&format!("capsize_rate_per_hour{c}")) * hours_per_unit,
+                f(&format!("capsize_rate{c}"))
+            ));
+        }
+        assert!(close(
+            f("capsize_rate"),
+            f("capsizes_exposed") / f("exposure_time")
+        ));
+        // 1 − exp(−r T) at the horizon T = 1 h in plant time.
+        let horizon = 1.0 / hours_per_unit;
+        assert!(
+            (f("capsize_probability_horizon") - (-(-f("capsize_rate") * horizon).exp_m1())).abs()
+                <= 1e-12
+        );
+        // The samples of the cell sum to its exposure and its capsizes.
+        let cell = v["cell"];
+        let col = |k: &str| sheader.iter().position(|h| h == k).expect(k);
+        let mine: Vec<&Vec<String>> = srows.iter().filter(|r| r[col("cell")] == cell).collect();
+        assert_eq!(mine.len() as f64, f("n"));
+        let t: f64 = mine
+            .iter()
+            .map(|r| r[col("exposure_time")].parse::<f64>().expect("t"))
+            .sum();
+        assert!((t / f("exposure_time") - 1.0).abs() <= 1e-12);
+        let reason = v["stop_reason"];
+        if f("capsizes_exposed") == 0.0 {
+            assert_eq!(reason, "sample_budget");
+            // No capsize: the one-sided bound is −ln 0.05 / T (Garwood with k = 0).
+            // The bisection's quantile is exact to about 10⁻¹⁵ (the CDF's error over its
+            // slope); 10⁻¹⁴ relative.
+            let bound = f("capsize_rate_upper_95") * f("exposure_time");
+            assert!((bound / -(0.05_f64.ln()) - 1.0).abs() <= 1e-14, "{bound}");
+        } else {
+            assert!(
+                reason == "relative_target" || reason == "sample_budget",
+                "{reason}"
+            );
+        }
+    }
+}
