@@ -329,13 +329,33 @@ fn every_example_validates_and_sweeps_quickly_with_the_columns_of_its_options() 
     let examples: &[(&str, &[&str], bool, bool)] = &[
         ("controllers", &[], false, false),
         ("digital_controller", &[], false, false),
+        // Sequential sampling takes whole blocks of samples.
+        (
+            "exposure_rates",
+            &["sampling.block=2", "sim.duration=50.0"],
+            false,
+            false,
+        ),
         ("irregular_sea", &["sim.duration=20.0"], true, false),
+        (
+            "markov_sea",
+            &["sampling.block=2", "sim.duration=20.0"],
+            false,
+            false,
+        ),
         ("paper", &[], false, false),
+        ("random_amplitude_sea", &["sim.duration=20.0"], false, false),
         ("real_actuator", &[], false, false),
         // settling_dwell = 20 bounds the duration from below.
         ("resonance", &["sim.duration=20.0"], false, false),
         ("safe_basin", &["sim.duration=1.0"], false, true),
         ("stabilizer_worth", &[], true, false),
+        (
+            "white_noise",
+            &["sampling.block=2", "sim.duration=50.0"],
+            false,
+            false,
+        ),
     ];
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples");
     let mut on_disk: Vec<String> = std::fs::read_dir(&dir)

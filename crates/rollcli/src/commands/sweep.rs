@@ -10,8 +10,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow};
 use rollcore::{
-    CellResult, DEFAULT_SAMPLES_IN_FLIGHT, Isa, RunInfo, ShardInfo, Study, SweepOptions, SweepStop,
-    run_cells_prepared,
+    CellResult, DEFAULT_SAMPLES_IN_FLIGHT, Isa, RunInfo, SamplingRule, ShardInfo, Study,
+    SweepOptions, SweepStop, run_cells_prepared,
 };
 
 use crate::checkpoint::{self, State, Table};
@@ -197,7 +197,13 @@ fn compute(plan: &Plan, pool: &rayon::ThreadPool) -> Result<Computed, Failure> {
         * study.simulated_steps_per_sample() as f64;
     let bar = progress::bar(todo_steps.min(u64::MAX as f64) as u64, plan.args.quiet);
     let isa = plan.args.isa.unwrap_or_else(Isa::detect);
-    let progress = |s: u64| bar.inc(s);
+    // The sample-steps actually simulated: a sequential study stops cells early, and
+    // its rounds may compute blocks past a cell's stop.
+    let simulated = std::sync::atomic::AtomicU64::new(0);
+    let progress = |s: u64| {
+        bar.inc(s);
+        simulated.fetch_add(s, Ordering::Relaxed);
+    };
     let opts = SweepOptions {
         // Samples held at once (ROLLCLI_SAMPLES_IN_FLIGHT overrides it, for tests).
         samples_in_flight: env_number("ROLLCLI_SAMPLES_IN_FLIGHT")
@@ -269,7 +275,7 @@ fn compute(plan: &Plan, pool: &rayon::ThreadPool) -> Result<Computed, Failure> {
     }
     Ok(Computed {
         wall_seconds,
-        sample_steps: todo_steps,
+        sample_steps: simulated.load(Ordering::Relaxed) as f64,
         isa,
     })
 }
@@ -317,8 +323,13 @@ fn finish(plan: &Plan, pool: &rayon::ThreadPool, computed: Computed) -> Result<(
         .with_context(|| format!("cannot remove {}", partial.display()))?;
     if !plan.args.quiet {
         eprintln!(
-            "{} cells x {} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads, {}); {} capsized; wrote {}",
+            "{} cells x {}{} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads, {}); {} capsized; wrote {}",
             plan.cells.end - plan.state.next_cell,
+            if SamplingRule::of(study).is_some_and(|r| r.is_sequential()) {
+                "up to "
+            } else {
+                ""
+            },
             study.samples_per_cell(),
             study.run_steps(),
             computed.wall_seconds,

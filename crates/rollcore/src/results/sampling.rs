@@ -14,7 +14,7 @@
 //! rate, both at the stop. Optional stopping can lower the coverage of an interval; for
 //! this rule the exact coverage of Clopper–Pearson at the stop, computed by dynamic
 //! programming over the blocks, was 0.9515–0.9615 for B ∈ {64, 1024}, ρ ∈ {0.1, 0.2} and
-//! p from 10⁻³ to 0.3 (docs/rare_events.md); the Wilson interval dipped to 0.943 there,
+//! p from 10⁻³ to 0.3 (the README, "Rare events"); the Wilson interval dipped to 0.943 there,
 //! which is why the rule uses Clopper–Pearson. The relative target needs about
 //! (1.96/ρ)² events (96 at ρ = 0.2), so the cost per answer is about 96/p samples
 //! whatever p is, where a fixed sample size must be chosen for the smallest p expected.
