@@ -237,7 +237,7 @@ fn the_adaptive_sampler_is_the_rule_applied_to_a_fixed_runs_prefix() {
         for (i, m) in f.metrics.iter().enumerate() {
             k += u64::from(m.capsized);
             let n = i as u64 + 1;
-            if n % block == 0 {
+            if n.is_multiple_of(block) {
                 let (lo, hi) = clopper_pearson(k, n);
                 if k > 0 && 0.5 * (hi - lo) <= rho * k as f64 / n as f64 {
                     stop = n;

@@ -15,6 +15,9 @@
 //! approximation refined by a Halley step; both are exact to the last bits or so, and the
 //! tests compare them.)
 
+// AS 241's coefficients as published (20 digits); the compiler rounds each to its f64.
+#![allow(clippy::excessive_precision)]
+
 use crate::lane::Lane;
 use crate::rng::{M0, M1, Purpose, W0, W1};
 use crate::sample::SampleKey;

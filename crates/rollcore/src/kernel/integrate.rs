@@ -62,8 +62,9 @@ pub fn kick<L: Lane>(x: &State<L>, dv: L) -> State<L> {
 /// One kick–RK4–kick step for x' = f(x) + (0, σ ξ(t)) with white noise ξ: α' += `kicks.0`,
 /// one RK4 step of the noise-free system, α' += `kicks.1`, where the kicks are
 /// σ √(h/2) Z1 and σ √(h/2) Z2 for independent standard normals (Strang splitting of
-/// the drift and the diffusion, weak order 2; see [`crate::model::white_noise`]). With
-/// zero kicks it is [`rk4_step`]. The detailed kernel makes the same three moves.
+/// the drift and the diffusion, weak order 2; see [`crate::half_kick`] and
+/// docs/rare_events.md §A). With zero kicks it is [`rk4_step`]. The detailed kernel makes
+/// the same three moves.
 #[inline(always)]
 pub fn kick_rk4_kick<L: Lane>(
     x: &State<L>,
@@ -75,6 +76,8 @@ pub fn kick_rk4_kick<L: Lane>(
 }
 
 #[cfg(test)]
+// Reference values at the digits their sources print.
+#[allow(clippy::excessive_precision)]
 mod tests {
     use super::*;
 

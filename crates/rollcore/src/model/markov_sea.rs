@@ -30,9 +30,13 @@
 //! depend only on its own sample, so the state of a path can be stopped at any step and
 //! continued with fresh noise.
 
+// The filter loops index several arrays of the same order by state, as the lanes do
+// (see lane.rs): plain index loops compile to the kernel's code without closures.
+#![allow(clippy::needless_range_loop)]
+
 use crate::lane::{Lane, Mask};
 use crate::model::shaping_tables::{
-    FILTER2, FILTER2_J, FILTER4, FILTER4_J, FILTER6, FILTER6_J, FILTER8, FILTER8_J,
+    FILTER2, FILTER2_J, FILTER4, FILTER4_J, FILTER6, FILTER6_J, FILTER8, FILTER8_J, FilterRow,
 };
 use crate::model::wave::{RampLanes, RegularWave};
 use crate::normals::{NormalLanes, normal_quantile_as241};
@@ -280,10 +284,7 @@ fn pivoted_cholesky(q: &Mat) -> (Vec<f64>, usize) {
 /// The second-order sections (a1, a0) of the order-`order` filter at γ (linear
 /// interpolation between tabulated γ, clamped to the table's range) and its zeros j.
 fn sections(order: u32, gamma: f64) -> (Vec<(f64, f64)>, u32) {
-    fn pick<const M: usize, const R: usize>(
-        t: &[(f64, [(f64, f64); M], f64); R],
-        gamma: f64,
-    ) -> Vec<(f64, f64)> {
+    fn pick<const M: usize, const R: usize>(t: &[FilterRow<M>; R], gamma: f64) -> Vec<(f64, f64)> {
         let g = gamma.clamp(t[0].0, t[R - 1].0);
         let mut i = 0;
         while i + 2 < R && g > t[i + 1].0 {
@@ -711,11 +712,7 @@ mod tests {
     fn every_tabulated_filter_has_unit_variance_and_stable_sections() {
         // At the tabulated γ the table's own K reproduces m0 = 1 (the fit normalised it
         // by scipy's Lyapunov solver), and at any γ the renormalised C P Cᵀ is 1.
-        fn check<const M: usize, const R: usize>(
-            order: u32,
-            zeros: u32,
-            t: &[(f64, [(f64, f64); M], f64); R],
-        ) {
+        fn check<const M: usize, const R: usize>(order: u32, zeros: u32, t: &[FilterRow<M>; R]) {
             for &(g, s, k) in t {
                 assert!(s.iter().all(|&(a1, a0)| a1 > 0.0 && a0 > 0.0));
                 let f = ShapingFilter::fitted(order, g).expect("in the table");

@@ -10,10 +10,13 @@
 //! m0 exact). Every value round-trips as f64. The kernel never fits: the table is the
 //! contract, interpolated linearly in γ (which keeps every section stable).
 
+/// One row of a table: γ, the sections (a1, a0) in cascade order, and K.
+pub(crate) type FilterRow<const M: usize> = (f64, [(f64, f64); M], f64);
+
 /// Zeros at the origin of the order-2 filter.
 pub(crate) const FILTER2_J: u32 = 1;
 /// The order-2 filter: (γ, sections (a1, a0), K) per tabulated γ.
-pub(crate) const FILTER2: [(f64, [(f64, f64); 1], f64); 14] = [
+pub(crate) const FILTER2: [FilterRow<1>; 14] = [
     (1.0, [(0.44440426781282977, 1.0)], 0.9427664268659866),
     (1.5, [(0.334187860639048, 1.0)], 0.8175424889741792),
     (2.0, [(0.2767804150968499, 1.0)], 0.7440166867710024),
@@ -33,7 +36,7 @@ pub(crate) const FILTER2: [(f64, [(f64, f64); 1], f64); 14] = [
 /// Zeros at the origin of the order-4 filter.
 pub(crate) const FILTER4_J: u32 = 2;
 /// The order-4 filter: (γ, sections (a1, a0), K) per tabulated γ.
-pub(crate) const FILTER4: [(f64, [(f64, f64); 2], f64); 14] = [
+pub(crate) const FILTER4: [FilterRow<2>; 14] = [
     (
         1.0,
         [
@@ -151,7 +154,7 @@ pub(crate) const FILTER4: [(f64, [(f64, f64); 2], f64); 14] = [
 /// Zeros at the origin of the order-6 filter.
 pub(crate) const FILTER6_J: u32 = 4;
 /// The order-6 filter: (γ, sections (a1, a0), K) per tabulated γ.
-pub(crate) const FILTER6: [(f64, [(f64, f64); 3], f64); 14] = [
+pub(crate) const FILTER6: [FilterRow<3>; 14] = [
     (
         1.0,
         [
@@ -283,7 +286,7 @@ pub(crate) const FILTER6: [(f64, [(f64, f64); 3], f64); 14] = [
 /// Zeros at the origin of the order-8 filter.
 pub(crate) const FILTER8_J: u32 = 6;
 /// The order-8 filter: (γ, sections (a1, a0), K) per tabulated γ.
-pub(crate) const FILTER8: [(f64, [(f64, f64); 4], f64); 18] = [
+pub(crate) const FILTER8: [FilterRow<4>; 18] = [
     (
         1.0,
         [
