@@ -388,7 +388,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
         concat!("Up-crossings of exposure.levels[", 0, "] per unit of exposure (compare Rice's rate).");
     concat!("upcrossing_rate_", 0, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 0, ", 95 % low"), Level(0),
         |r| opt(lvl(r, 0).and_then(|l| l.low)),
-        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
     concat!("upcrossing_rate_", 0, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 0, ", 95 % high"), Level(0),
         |r| opt(lvl(r, 0).and_then(|l| l.high)),
         "Upper end of its between-record 95 % interval.";
@@ -403,7 +403,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
         concat!("Up-crossings of exposure.levels[", 1, "] per unit of exposure (compare Rice's rate).");
     concat!("upcrossing_rate_", 1, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 1, ", 95 % low"), Level(1),
         |r| opt(lvl(r, 1).and_then(|l| l.low)),
-        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
     concat!("upcrossing_rate_", 1, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 1, ", 95 % high"), Level(1),
         |r| opt(lvl(r, 1).and_then(|l| l.high)),
         "Upper end of its between-record 95 % interval.";
@@ -418,7 +418,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
         concat!("Up-crossings of exposure.levels[", 2, "] per unit of exposure (compare Rice's rate).");
     concat!("upcrossing_rate_", 2, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 2, ", 95 % low"), Level(2),
         |r| opt(lvl(r, 2).and_then(|l| l.low)),
-        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
     concat!("upcrossing_rate_", 2, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 2, ", 95 % high"), Level(2),
         |r| opt(lvl(r, 2).and_then(|l| l.high)),
         "Upper end of its between-record 95 % interval.";
@@ -433,7 +433,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
         concat!("Up-crossings of exposure.levels[", 3, "] per unit of exposure (compare Rice's rate).");
     concat!("upcrossing_rate_", 3, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 3, ", 95 % low"), Level(3),
         |r| opt(lvl(r, 3).and_then(|l| l.low)),
-        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
     concat!("upcrossing_rate_", 3, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 3, ", 95 % high"), Level(3),
         |r| opt(lvl(r, 3).and_then(|l| l.high)),
         "Upper end of its between-record 95 % interval.";
@@ -448,7 +448,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
         concat!("Up-crossings of exposure.levels[", 4, "] per unit of exposure (compare Rice's rate).");
     concat!("upcrossing_rate_", 4, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 4, ", 95 % low"), Level(4),
         |r| opt(lvl(r, 4).and_then(|l| l.low)),
-        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
     concat!("upcrossing_rate_", 4, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 4, ", 95 % high"), Level(4),
         |r| opt(lvl(r, 4).and_then(|l| l.high)),
         "Upper end of its between-record 95 % interval.";
@@ -463,7 +463,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
         concat!("Up-crossings of exposure.levels[", 5, "] per unit of exposure (compare Rice's rate).");
     concat!("upcrossing_rate_", 5, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 5, ", 95 % low"), Level(5),
         |r| opt(lvl(r, 5).and_then(|l| l.low)),
-        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
     concat!("upcrossing_rate_", 5, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 5, ", 95 % high"), Level(5),
         |r| opt(lvl(r, 5).and_then(|l| l.high)),
         "Upper end of its between-record 95 % interval.";
@@ -478,7 +478,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
         concat!("Up-crossings of exposure.levels[", 6, "] per unit of exposure (compare Rice's rate).");
     concat!("upcrossing_rate_", 6, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 6, ", 95 % low"), Level(6),
         |r| opt(lvl(r, 6).and_then(|l| l.low)),
-        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
     concat!("upcrossing_rate_", 6, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 6, ", 95 % high"), Level(6),
         |r| opt(lvl(r, 6).and_then(|l| l.high)),
         "Upper end of its between-record 95 % interval.";
@@ -493,7 +493,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
         concat!("Up-crossings of exposure.levels[", 7, "] per unit of exposure (compare Rice's rate).");
     concat!("upcrossing_rate_", 7, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 7, ", 95 % low"), Level(7),
         |r| opt(lvl(r, 7).and_then(|l| l.low)),
-        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record).";
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
     concat!("upcrossing_rate_", 7, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 7, ", 95 % high"), Level(7),
         |r| opt(lvl(r, 7).and_then(|l| l.high)),
         "Upper end of its between-record 95 % interval.";

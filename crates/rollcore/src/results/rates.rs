@@ -117,7 +117,11 @@ impl ExposureSummary {
             .map(|(l, &level)| {
                 let total: f64 = records.iter().fold(0.0, |s, r| s + r.upcrossings[l]);
                 let nu = if t > 0.0 { total / t } else { 0.0 };
-                let (low, high) = if n >= 2 && t > 0.0 {
+                let (low, high) = if total == 0.0 && t > 0.0 {
+                    // No crossing: the spread between records is zero and says nothing;
+                    // the exact Poisson (Garwood) interval of a count of 0 does.
+                    (Some(0.0), Some(garwood(0).1 / t))
+                } else if n >= 2 && t > 0.0 {
                     let mean_e = t / n as f64;
                     let ss = records.iter().fold(0.0, |s, r| {
                         let d = r.upcrossings[l] - nu * r.exposure_time;
@@ -226,5 +230,11 @@ mod tests {
         let half = Z95 * sd / 2.0 / 2.0;
         assert!((l.high.unwrap_or(0.0) - (mean / 2.0 + half)).abs() < 1e-15);
         assert!((l.low.unwrap_or(0.0) - (mean / 2.0 - half)).abs() < 1e-15);
+        // No crossing in an exposure of 8: Garwood's [0, −ln 0.025] / 8, not [0, 0].
+        let m: Vec<SampleMetrics> = (0..4).map(|_| record(2.0, false, 0.0)).collect();
+        let l = ExposureSummary::of(&m, &e, None).levels[0];
+        assert_eq!(l.low, Some(0.0));
+        let want = 3.688_879_454_113_936 / 8.0;
+        assert!((l.high.unwrap_or(0.0) / want - 1.0).abs() < 1e-14);
     }
 }
