@@ -2,7 +2,8 @@
 # Checks that a change leaves every result unchanged: runs every example and the
 # benchmark workload with two rollcli binaries and compares their output files byte for
 # byte (summary.csv, samples.csv, trajectories.mcap; run.json holds wall times, so only
-# its study hash is compared).
+# its study hash is compared). Studies the base refuses (they use options it does not
+# have) are skipped and listed.
 #
 #   scripts/same_outputs.sh BASE [NEW]
 #
@@ -41,6 +42,11 @@ studies=(examples/*.toml benches/workload.toml)
 status=0
 for study in "${studies[@]}"; do
   name=$(basename "$study" .toml)
+  # A study that uses options the base does not have cannot be compared (it is new).
+  if ! "$base" validate "$study" >/dev/null 2>&1; then
+    echo "skipped $name: the base refuses it (options it does not have)"
+    continue
+  fi
   for which in base new; do
     exe=$base
     [ "$which" = new ] && exe=$new
@@ -59,5 +65,5 @@ for study in "${studies[@]}"; do
   fi
   echo "checked $name"
 done
-[ $status -eq 0 ] && echo "every output file is identical (${#studies[@]} studies)"
+[ $status -eq 0 ] && echo "every output file is identical (every study the base can run)"
 exit $status
