@@ -8,6 +8,7 @@ mod docs;
 mod literature;
 mod oracles;
 mod props;
+mod rare;
 mod readme;
 mod reliability;
 mod report;

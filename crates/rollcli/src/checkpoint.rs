@@ -17,7 +17,7 @@ use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, anyhow};
-use rollcore::{OffMetrics, OpenCell, SampleMetrics};
+use rollcore::{ExposureMetrics, MAX_LEVELS, OffMetrics, OpenCell, SampleMetrics};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -322,7 +322,7 @@ pub fn read_open(out: &Path, o: &OpenState) -> anyhow::Result<OpenCell> {
 
 /// Bytes of one encoded sample: 6 flags, 3 optional numbers (a presence byte and 8
 /// bytes), 10 numbers and a 4-byte count.
-const RECORD: usize = 6 + 3 * 9 + 10 * 8 + 4;
+const RECORD: usize = 6 + 3 * 9 + 10 * 8 + 4 + (3 + 8 + 8 * MAX_LEVELS);
 
 fn put_f64(out: &mut Vec<u8>, x: f64) {
     out.extend_from_slice(&x.to_bits().to_le_bytes());
@@ -352,6 +352,7 @@ fn encode(m: &SampleMetrics, out: &mut Vec<u8>) {
         final_alpha,
         final_rate,
         off,
+        exposure,
     } = *m;
     out.extend_from_slice(&[u8::from(capsized), u8::from(diverged), u8::from(settled)]);
     put_opt(out, capsize_time);
@@ -387,6 +388,23 @@ fn encode(m: &SampleMetrics, out: &mut Vec<u8>) {
     put_opt(out, capsize_time);
     put_f64(out, peak_abs_alpha);
     put_f64(out, rms_alpha);
+    out.push(u8::from(exposure.is_some()));
+    let ExposureMetrics {
+        exposure_time,
+        capsized,
+        burn_in_capsize,
+        upcrossings,
+    } = exposure.unwrap_or(ExposureMetrics {
+        exposure_time: 0.0,
+        capsized: false,
+        burn_in_capsize: false,
+        upcrossings: [0.0; MAX_LEVELS],
+    });
+    out.extend_from_slice(&[u8::from(capsized), u8::from(burn_in_capsize)]);
+    put_f64(out, exposure_time);
+    for x in upcrossings {
+        put_f64(out, x);
+    }
 }
 
 /// Reads one record written by [`encode`]; None if cut or malformed.
@@ -428,6 +446,19 @@ fn decode(at: &mut &[u8]) -> Option<SampleMetrics> {
         peak_abs_alpha: num(at)?,
         rms_alpha: num(at)?,
     };
+    let has_exposure = flag(at)?;
+    let (capsized_after_burn_in, burn_in_capsize) = (flag(at)?, flag(at)?);
+    let exposure_time = num(at)?;
+    let mut upcrossings = [0.0; MAX_LEVELS];
+    for v in &mut upcrossings {
+        *v = num(at)?;
+    }
+    let exposure = ExposureMetrics {
+        exposure_time,
+        capsized: capsized_after_burn_in,
+        burn_in_capsize,
+        upcrossings,
+    };
     Some(SampleMetrics {
         capsized,
         capsize_time,
@@ -444,6 +475,7 @@ fn decode(at: &mut &[u8]) -> Option<SampleMetrics> {
         final_alpha: x[6],
         final_rate: x[7],
         off: has_off.then_some(off),
+        exposure: has_exposure.then_some(exposure),
     })
 }
 
@@ -473,6 +505,12 @@ mod tests {
                 diverged: true,
                 peak_abs_alpha: 1.5,
                 rms_alpha: 0.1 + k,
+            }),
+            exposure: off.then_some(ExposureMetrics {
+                exposure_time: 17.5 - k,
+                capsized: k > 1.0,
+                burn_in_capsize: false,
+                upcrossings: std::array::from_fn(|i| (i as f64 + 1.0) * k),
             }),
         }
     }

@@ -43,6 +43,14 @@ pub enum ParamError {
         /// Which of the two conditions fails.
         reason: String,
     },
+    /// A key the study needs, absent.
+    #[error("{name} is missing: expected {expected}")]
+    Missing {
+        /// Dotted name of the parameter.
+        name: String,
+        /// What to give.
+        expected: String,
+    },
     /// A time step that does not divide a required interval.
     #[error("{name} = {} must be a whole multiple of dt = {}", short(*value), short(*dt))]
     NotMultipleOfStep {
@@ -104,7 +112,19 @@ impl ParamError {
                 value,
                 dt,
             },
+            Self::Missing { name, expected } => Self::Missing {
+                name: format!("{prefix}{name}"),
+                expected,
+            },
             other => other,
+        }
+    }
+
+    /// Shorthand for [`ParamError::Missing`].
+    pub fn missing(name: impl Into<String>, expected: impl Into<String>) -> Self {
+        Self::Missing {
+            name: name.into(),
+            expected: expected.into(),
         }
     }
 

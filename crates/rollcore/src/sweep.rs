@@ -10,12 +10,14 @@ use rayon::prelude::*;
 
 use crate::kernel::{Isa, SampleMetrics};
 use crate::results::CellResult;
+use crate::results::sampling::SamplingRule;
 use crate::results::stats::CellSummary;
 use crate::sample::SampleParams;
+use crate::sequential;
 use crate::study::{CellSamples, Study};
 
 /// Samples per parallel work item (a multiple of every lane width).
-const BATCH: usize = 64;
+pub(crate) const BATCH: usize = 64;
 
 /// Default number of samples held in memory at once.
 pub const DEFAULT_SAMPLES_IN_FLIGHT: usize = 1 << 16;
@@ -177,6 +179,11 @@ fn run_pieces<T: Send, E: Send>(
     prepare: impl Fn(&CellResult) -> T + Sync,
     mut sink: impl FnMut(Delivery<'_, T>) -> Result<(), E> + Send,
 ) -> Result<(), SweepStop<E>> {
+    if let Some(rule) = SamplingRule::of(study).filter(SamplingRule::is_sequential) {
+        return run_sequential(study, cells, opts, &rule, prepare, |r, t| {
+            sink(Delivery::Cell(r, t))
+        });
+    }
     let per_cell = study.samples_per_cell().max(1);
     let in_flight = opts.samples_in_flight.max(1) as u64;
     // Without a time target: whole cells, as many as fit in `samples_in_flight`.
@@ -331,7 +338,7 @@ fn run_pieces<T: Send, E: Send>(
                 let done: Vec<(CellResult, T)> = finished
                     .into_par_iter()
                     .map(|(index, samples, metrics)| {
-                        let summary = CellSummary::of(&metrics);
+                        let summary = CellSummary::of_study(study, &metrics, None);
                         let r = CellResult {
                             index,
                             samples,
@@ -356,6 +363,62 @@ fn run_pieces<T: Send, E: Send>(
             },
         );
         sunk.map_err(SweepStop::Sink)?;
+        match next {
+            None => return Ok(()),
+            Some(n) => ready = n,
+        }
+    }
+}
+
+/// A sequential study (`[sampling]` with a stopping rule): chunks of whole cells, each
+/// cell taking blocks of samples until its rule stops it (see [`sequential`]). A cell's
+/// length is known only once it stops, so checkpoints fall between cells, and the sink
+/// of one chunk overlaps the computation of the next.
+fn run_sequential<T: Send, E: Send>(
+    study: &Study,
+    cells: Range<u64>,
+    opts: SweepOptions<'_>,
+    rule: &SamplingRule,
+    prepare: impl Fn(&CellResult) -> T + Sync,
+    mut sink: impl FnMut(CellResult, T) -> Result<(), E> + Send,
+) -> Result<(), SweepStop<E>> {
+    let per_cell = study.samples_per_cell().max(1) as usize;
+    let chunk = (opts.samples_in_flight / per_cell).max(1) as u64;
+    let cancelled = || opts.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    let compute = |start: u64| -> Option<Vec<(CellResult, T)>> {
+        if cancelled() {
+            return None;
+        }
+        let end = (start + chunk).min(cells.end);
+        let done = sequential::run_chunk(study, rule, start..end, &opts, &cancelled)?;
+        Some(
+            done.into_par_iter()
+                .map(|r| {
+                    let t = prepare(&r);
+                    (r, t)
+                })
+                .collect(),
+        )
+    };
+    let mut start = cells.start;
+    if start >= cells.end {
+        return Ok(());
+    }
+    let mut ready = compute(start);
+    loop {
+        let Some(current) = ready else {
+            return Err(SweepStop::Cancelled {
+                next_cell: start,
+                open: None,
+            });
+        };
+        let next_start = start + current.len() as u64;
+        let (next, sunk) = rayon::join(
+            || (next_start < cells.end).then(|| compute(next_start)),
+            || current.into_iter().try_for_each(|(r, t)| sink(r, t)),
+        );
+        sunk.map_err(SweepStop::Sink)?;
+        start = next_start;
         match next {
             None => return Ok(()),
             Some(n) => ready = n,

@@ -6,12 +6,13 @@
 //! into place, the MCAP, run.json last).
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow};
 use rollcore::{
     CellResult, DEFAULT_SAMPLES_IN_FLIGHT, Delivery, FileRecord, Isa, OpenCell, RunInfo,
-    SampleMetrics, ShardInfo, Study, SweepOptions, SweepStop, run_cells_checkpointed,
+    SampleMetrics, SamplingRule, ShardInfo, Study, SweepOptions, SweepStop, run_cells_checkpointed,
 };
 
 use crate::checkpoint::{self, Damaged, Spill, State, Table};
@@ -395,6 +396,9 @@ struct Computed {
     isa: Isa,
     /// First cell this process computed.
     resumed_at: u64,
+    /// Whether a checkpoint's cells or samples were taken over.
+    resumed: bool,
+    /// Samples this process simulated (a sequential study's rounds included).
     samples_computed: u64,
     /// (length, SHA-256) of summary.csv and samples.csv.
     summary: (u64, String),
@@ -520,7 +524,13 @@ fn compute(
     let todo_steps = samples_computed as f64 * study.simulated_steps_per_sample() as f64;
     let bar = progress::bar(todo_steps.min(u64::MAX as f64) as u64, plan.args.quiet);
     let isa = plan.args.isa.unwrap_or_else(Isa::detect);
-    let progress = |s: u64| bar.inc(s);
+    // The sample-steps actually simulated: a sequential study stops cells early, and
+    // its rounds may compute blocks past a cell's stop.
+    let simulated = std::sync::atomic::AtomicU64::new(0);
+    let progress = |s: u64| {
+        bar.inc(s);
+        simulated.fetch_add(s, Ordering::Relaxed);
+    };
     let opts = SweepOptions {
         // Samples held at once (ROLLCLI_SAMPLES_IN_FLIGHT overrides it, for tests).
         samples_in_flight: env_number("ROLLCLI_SAMPLES_IN_FLIGHT")
@@ -587,12 +597,19 @@ fn compute(
         }
         Err(SweepStop::Sink(e)) => return Err(Failure::Runtime(e)),
     }
+    let sample_steps = simulated.load(Ordering::Relaxed);
     Ok(Computed {
         wall_seconds,
-        sample_steps: todo_steps,
+        sample_steps: sample_steps as f64,
         isa,
         resumed_at,
-        samples_computed,
+        resumed: resumed_at > cells.start || done_before > 0,
+        // A sequential study's cells stop early: what it ran, not its budget.
+        samples_computed: if SamplingRule::of(study).is_some_and(|r| r.is_sequential()) {
+            sample_steps / study.simulated_steps_per_sample().max(1)
+        } else {
+            samples_computed
+        },
         summary: ck.summary.sync()?,
         samples: ck.samples.as_mut().map(Table::sync).transpose()?,
     })
@@ -673,9 +690,7 @@ fn finish(
         first_cell: plan.cells.start,
         end_cell: plan.cells.end,
     });
-    info.resumed = computed.resumed_at > plan.cells.start
-        || computed.samples_computed
-            < (plan.cells.end - plan.cells.start) * study.samples_per_cell();
+    info.resumed = computed.resumed;
     info.cells_computed = plan.cells.end - computed.resumed_at;
     info.samples_computed = computed.samples_computed;
     info.capsized = totals.capsized;
@@ -691,17 +706,27 @@ fn finish(
     if !plan.args.quiet {
         let resumed = if info.resumed {
             let whole = plan.cells.end - plan.cells.start;
-            let left = whole * study.samples_per_cell() - computed.samples_computed;
-            format!(
-                " (resumed: {} of {whole} cells, {left} samples, came from the checkpoint)",
-                computed.resumed_at - plan.cells.start
-            )
+            let from_checkpoint = computed.resumed_at - plan.cells.start;
+            if SamplingRule::of(study).is_some_and(|r| r.is_sequential()) {
+                // Its cells' lengths are the rule's: only whole cells are checkpointed.
+                format!(" (resumed: {from_checkpoint} of {whole} cells came from the checkpoint)")
+            } else {
+                let left = whole * study.samples_per_cell() - computed.samples_computed;
+                format!(
+                    " (resumed: {from_checkpoint} of {whole} cells, {left} samples, came from the checkpoint)"
+                )
+            }
         } else {
             String::new()
         };
         eprintln!(
-            "{} cells x {} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads, {}){resumed}; {} capsized; wrote {}",
+            "{} cells x {}{} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads, {}){resumed}; {} capsized; wrote {}",
             info.cells_computed,
+            if SamplingRule::of(study).is_some_and(|r| r.is_sequential()) {
+                "up to "
+            } else {
+                ""
+            },
             study.samples_per_cell(),
             study.run_steps(),
             computed.wall_seconds,
