@@ -1112,3 +1112,61 @@ fn random_kills_and_signals_then_resume_end_byte_identical() {
     let (_, rows) = read_csv(&d.join("out/summary.csv"));
     assert_eq!(rows.len(), 16);
 }
+
+#[test]
+fn a_sequential_study_stopped_at_a_checkpoint_resumes_to_the_files_of_one_run() {
+    // Cells of a sequential study end where their rule stops them, so its checkpoints
+    // fall between whole cells; the resumed run must still be the uninterrupted one.
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let text = SMALL
+        .replace("design = \"latin\"", "design = \"random\"")
+        .replace("samples = 12", "samples = 256")
+        .replace(
+            "amplitude = [0.0, 0.3]",
+            "amplitude = { from = 0.0, to = 0.3, steps = 8 }",
+        )
+        .replace(
+            "[[gains]]\nname = \"paper\"",
+            "[sampling]\nabsolute_half_width = 0.2\nblock = 16\n\n[[gains]]\nname = \"paper\"",
+        );
+    assert!(text.contains("[sampling]") && text.contains("steps = 8"));
+    write_config(d, &text);
+    ok(&rollcli(d, &sweep_args("clean", &[])));
+    let child = paused(d, &sweep_args("out", &[]), "out", "checkpoint");
+    signal(&child, libc::SIGTERM);
+    assert_eq!(
+        child.wait_with_output().expect("wait").status.code(),
+        Some(143)
+    );
+    let state = state_json(&d.join("out")).expect("checkpoint");
+    let done = state["next_cell"].as_u64().expect("next");
+    assert!((1..16).contains(&done), "{state}");
+    let o = rollcli(
+        d,
+        &[
+            "sweep",
+            "study.toml",
+            "-o",
+            "out",
+            "--resume",
+            "--threads",
+            "2",
+        ],
+    );
+    ok(&o);
+    assert!(
+        stderr(&o).contains(&format!(
+            "resumed: {done} of 16 cells came from the checkpoint"
+        )),
+        "{}",
+        stderr(&o)
+    );
+    let run = run_json(&d.join("out"));
+    assert_eq!(run["cells_computed"], 16 - done);
+    assert_eq!(run["resumed"], true);
+    same_files(&d.join("clean"), &d.join("out"), &FILES);
+    // The rule stopped cells early: fewer samples than the budget of 256 each.
+    let (_, rows) = read_csv(&d.join("clean").join("samples.csv"));
+    assert!(rows.len() < 16 * 256, "{} samples", rows.len());
+}
