@@ -636,11 +636,10 @@ fn the_printed_resume_command_repeats_every_option_and_resumes_as_printed() {
 
 // ---- resume skips the work done ----------------------------------------------------------
 
-#[test]
-fn resume_computes_only_the_cells_after_the_checkpoint_and_says_so() {
-    let dir = tempfile::tempdir().expect("tmp");
-    let d = dir.path();
-    sixteen_cells(d);
+/// Sweeps the 16-cell study of `d` into `clean`, then into `out` stopped by SIGTERM at its
+/// first checkpoint (exit 143) and resumed (not quiet); the cells the checkpoint held and
+/// the resuming run's output.
+fn stopped_at_a_checkpoint_and_resumed(d: &Path) -> (u64, Output) {
     ok(&rollcli(d, &sweep_args("clean", &[])));
     let child = paused(d, &sweep_args("out", &[]), "out", "checkpoint");
     signal(&child, libc::SIGTERM);
@@ -664,6 +663,15 @@ fn resume_computes_only_the_cells_after_the_checkpoint_and_says_so() {
         ],
     );
     ok(&o);
+    (done, o)
+}
+
+#[test]
+fn resume_computes_only_the_cells_after_the_checkpoint_and_says_so() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    sixteen_cells(d);
+    let (done, o) = stopped_at_a_checkpoint_and_resumed(d);
     assert!(
         stderr(&o).contains(&format!("resumed: {done} of 16 cells")),
         "{}",
@@ -1132,29 +1140,7 @@ fn a_sequential_study_stopped_at_a_checkpoint_resumes_to_the_files_of_one_run() 
         );
     assert!(text.contains("[sampling]") && text.contains("steps = 8"));
     write_config(d, &text);
-    ok(&rollcli(d, &sweep_args("clean", &[])));
-    let child = paused(d, &sweep_args("out", &[]), "out", "checkpoint");
-    signal(&child, libc::SIGTERM);
-    assert_eq!(
-        child.wait_with_output().expect("wait").status.code(),
-        Some(143)
-    );
-    let state = state_json(&d.join("out")).expect("checkpoint");
-    let done = state["next_cell"].as_u64().expect("next");
-    assert!((1..16).contains(&done), "{state}");
-    let o = rollcli(
-        d,
-        &[
-            "sweep",
-            "study.toml",
-            "-o",
-            "out",
-            "--resume",
-            "--threads",
-            "2",
-        ],
-    );
-    ok(&o);
+    let (done, o) = stopped_at_a_checkpoint_and_resumed(d);
     assert!(
         stderr(&o).contains(&format!(
             "resumed: {done} of 16 cells came from the checkpoint"

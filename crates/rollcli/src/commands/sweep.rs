@@ -605,7 +605,7 @@ fn compute(
         resumed_at,
         resumed: resumed_at > cells.start || done_before > 0,
         // A sequential study's cells stop early: what it ran, not its budget.
-        samples_computed: if SamplingRule::of(study).is_some_and(|r| r.is_sequential()) {
+        samples_computed: if is_sequential(study) {
             sample_steps / study.simulated_steps_per_sample().max(1)
         } else {
             samples_computed
@@ -707,7 +707,7 @@ fn finish(
         let resumed = if info.resumed {
             let whole = plan.cells.end - plan.cells.start;
             let from_checkpoint = computed.resumed_at - plan.cells.start;
-            if SamplingRule::of(study).is_some_and(|r| r.is_sequential()) {
+            if is_sequential(study) {
                 // Its cells' lengths are the rule's: only whole cells are checkpointed.
                 format!(" (resumed: {from_checkpoint} of {whole} cells came from the checkpoint)")
             } else {
@@ -722,11 +722,7 @@ fn finish(
         eprintln!(
             "{} cells x {}{} samples x {} steps in {:.2} s ({:.3e} sample-steps/s on {} threads, {}){resumed}; {} capsized; wrote {}",
             info.cells_computed,
-            if SamplingRule::of(study).is_some_and(|r| r.is_sequential()) {
-                "up to "
-            } else {
-                ""
-            },
+            if is_sequential(study) { "up to " } else { "" },
             study.samples_per_cell(),
             study.run_steps(),
             computed.wall_seconds,
@@ -743,6 +739,11 @@ fn finish(
 fn rename(from: &Path, to: &Path) -> anyhow::Result<()> {
     std::fs::rename(from, to)
         .with_context(|| format!("cannot move {} to {}", from.display(), to.display()))
+}
+
+/// Whether `study`'s cells stop by a sequential rule (their lengths are known only then).
+fn is_sequential(study: &Study) -> bool {
+    SamplingRule::of(study).is_some_and(|r| r.is_sequential())
 }
 
 #[cfg(test)]
