@@ -225,6 +225,13 @@ fn simulate_replays_a_sample_exactly() {
         }
         let (th, trows) = read_csv(&dir.path().join("traj.csv"));
         assert_eq!(&th[..3], ["t", "alpha", "rate"]);
+        // The last row is the run's end: t = duration, or the capsize crossing.
+        let last = trows.last().expect("rows");
+        assert_eq!(
+            f(&last[0]),
+            m["run_time"].as_f64(),
+            "the trajectory ends the run"
+        );
         assert_eq!(
             f(&trows[0][1]),
             f(&get("initial.alpha")),

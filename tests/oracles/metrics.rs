@@ -598,10 +598,14 @@ fn uncontrolled_forced_kernel_equals_direct_rk4_with_libm_wave_and_ramp() {
 // ----------------------------------------------------------------------------------------
 
 #[test]
-fn peak_and_rms_of_alpha_are_those_of_the_sample_points() {
-    // The metric's points are n = 0..N (the recorded ones plus the final state), or up to
-    // the last state before a stop. Peak: a max, exact. RMS: √(Σα²/(N+1)); the two sums of
-    // N + 1 squares in different order differ by ≤ (N + 1) ε Σα² (naive summation bound).
+fn peak_and_rms_of_alpha_are_those_of_the_recorded_points_with_the_end_point() {
+    // Recorded at every step, the trajectory holds every sample point and the run's last
+    // point (t = duration, or the crossing (t_c, threshold) of a capsize). Peak: a max,
+    // exact (the crossing value for a capsize). RMS: √(∫α² dt / T) by the trapezoid rule
+    // on those points, recomputed here as Σ (t_{k+1} − t_k)(α_k² + α_{k+1}²)/2. The kernel
+    // sums α² then subtracts the end halves: the two differ by the rounding of sums of
+    // N + 2 terms each ≤ max α² (≤ 2 (N + 2) ε T max α²) and of the widths t_{k+1} − t_k
+    // (each within 2 ε T of h: ≤ 2 (N + 1) ε T max α² more).
     let sim = settings(1e-3, 20.0);
     let escape = sample(
         0.1,
@@ -612,24 +616,223 @@ fn peak_and_rms_of_alpha_are_those_of_the_sample_points() {
     );
     for p in [SampleParams::paper_case(1.0, 15.0, 2.0), escape] {
         let (m, tr) = support::record(&sim, &p, 1);
-        let mut alphas = tr.alpha.clone();
-        if !m.capsized {
-            alphas.push(m.final_alpha);
+        let last = tr.len() - 1;
+        assert_eq!(tr.t[last], m.run_time, "the last point ends the run");
+        if m.capsized {
+            assert_eq!(tr.alpha[last], sim.capsize_threshold);
+            assert_eq!(Some(tr.t[last]), m.capsize_time);
         } else {
-            assert_eq!(
-                *alphas.last().unwrap(),
-                m.final_alpha,
-                "kept the last state"
-            );
+            assert_eq!(tr.alpha[last], m.final_alpha);
+            assert_eq!(tr.t[last], sim.run_steps() as f64 * sim.dt);
         }
-        let peak = alphas.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let peak = tr.alpha.iter().fold(0.0f64, |a, x| a.max(x.abs()));
         assert_eq!(m.peak_abs_alpha, peak);
-        let n = alphas.len() as f64;
-        let sum: f64 = alphas.iter().map(|a| a * a).sum();
-        let rms = (sum / n).sqrt();
-        // √ halves the relative error of the sum; + 2 roundings (÷ n, √).
-        let tol = ((n + 1.0) * EPS / 2.0 + 2.0 * EPS) * rms;
-        assert!((m.rms_alpha - rms).abs() <= tol, "{} vs {rms}", m.rms_alpha);
+        let mut integral = 0.0;
+        for k in 0..last {
+            let (a, b) = (tr.alpha[k], tr.alpha[k + 1]);
+            integral += (tr.t[k + 1] - tr.t[k]) * (a * a + b * b) / 2.0;
+        }
+        let t_end = tr.t[last];
+        let rms = (integral / t_end).sqrt();
+        let n = last as f64;
+        // Of the mean square, then of its root: δ(rms) = δ(ms) / (2 rms), + 2 roundings.
+        let tol_ms = 4.0 * (n + 2.0) * EPS * peak * peak;
+        let tol = tol_ms / (2.0 * rms) + 2.0 * EPS * rms;
+        assert!(
+            (m.rms_alpha - rms).abs() <= tol,
+            "{} vs {rms} (tol {tol:.3e})",
+            m.rms_alpha
+        );
+    }
+}
+
+/// ∫₀ᵀ g(t) dt by 5-point Gauss–Legendre on `panels` equal panels.
+fn gauss_legendre(g: impl Fn(f64) -> f64, t_end: f64, panels: usize) -> f64 {
+    const X: [f64; 5] = [
+        0.0,
+        0.538_469_310_105_683_1,
+        -0.538_469_310_105_683_1,
+        0.906_179_845_938_664,
+        -0.906_179_845_938_664,
+    ];
+    const W: [f64; 5] = [
+        0.568_888_888_888_888_9,
+        0.478_628_670_499_366_5,
+        0.478_628_670_499_366_5,
+        0.236_926_885_056_189_1,
+        0.236_926_885_056_189_1,
+    ];
+    let h = t_end / panels as f64;
+    let mut sum = 0.0;
+    for p in 0..panels {
+        let mid = (p as f64 + 0.5) * h;
+        for (x, w) in X.iter().zip(W) {
+            sum += w * g(mid + 0.5 * h * x);
+        }
+    }
+    0.5 * h * sum
+}
+
+#[test]
+fn rms_alpha_of_a_damped_oscillation_is_the_exact_integral_to_the_trapezoid_bound() {
+    // The controlled, unsaturated closed loop is the damped oscillator (16) with a closed
+    // form α(t). The exact mean square is ∫₀ᵀ α² dt / T (Gauss–Legendre on 4000 panels of
+    // the closed form: its error, ~ (T/4000)¹⁰ max|g⁽¹⁰⁾|, is far below every term here).
+    // The kernel's trapezoid sum on the RK4 points differs from it by
+    //   (i) the trapezoid rule's error (Euler–Maclaurin), for g = α²:
+    //       (h²/12) |g'(T) − g'(0)| + (h⁴/720) T max|g⁗|;
+    //  (ii) RK4's error δ on each α: |Δ(α²)| ≤ (2 max|α| + δ) δ, integrated over T;
+    // (iii) rounding: the sum of N + 1 squares, ≤ 2 (N + 1) ε T max α².
+    // A first-order rule (Σ α² / (N + 1), the old metric) is off by ≈ h α(0)² / (2T) in
+    // the mean square, more than 10× the bound (asserted).
+    let (dt, duration) = (0.01, 10.0);
+    let sim = settings(dt, duration);
+    let steps = sim.run_steps();
+    for &(k1, k2, init) in &[(0.3, 3.0, (0.3, 0.0)), (2.0, 3.0, (-0.2, 0.5))] {
+        let p = sample(0.1, (k1, k2), wave(0.0, 1.0, 0.0, 0.0), ideal(), init);
+        let m = support::simulate::<f64>(&sim, &[p])[0];
+        assert!(!m.capsized && m.saturated_fraction == 0.0, "{m:?}");
+        let osc = Oscillator::of(&p);
+        let exact = gauss_legendre(|t| osc.d(0, t).powi(2), duration, 4000) / duration;
+        // Derivatives of g = α² from those of α.
+        let d = |k: u32, t: f64| osc.d(k, t);
+        let g1 = |t: f64| 2.0 * d(0, t) * d(1, t);
+        let g4 =
+            |t: f64| 2.0 * (3.0 * d(2, t).powi(2) + 4.0 * d(1, t) * d(3, t) + d(0, t) * d(4, t));
+        // Maxima on a grid 20× finer than the steps, × 1.1 for what falls between.
+        let grid = (0..=20 * steps).map(|i| i as f64 * dt / 20.0);
+        let max_g4 = 1.1 * grid.clone().map(|t| g4(t).abs()).fold(0.0, f64::max);
+        let max_a = 1.1 * grid.map(|t| d(0, t).abs()).fold(0.0, f64::max);
+        let trap = dt * dt / 12.0 * (g1(duration) - g1(0.0)).abs()
+            + dt.powi(4) / 720.0 * duration * max_g4;
+        let delta = alpha_error_bound(&osc, dt, steps, 0.0);
+        let rk4 = (2.0 * max_a + delta) * delta * duration;
+        let round = 2.0 * (steps as f64 + 1.0) * EPS * duration * max_a * max_a;
+        let tol_ms = (trap + rk4 + round) / duration;
+        let got_ms = m.rms_alpha * m.rms_alpha;
+        let first_order = dt * init.0 * init.0 / (2.0 * duration);
+        eprintln!(
+            "mean square {got_ms} vs exact {exact}: |Δ| {:.3e} ≤ {tol_ms:.3e} (first-order rule ≈ {first_order:.1e})",
+            (got_ms - exact).abs()
+        );
+        assert!(
+            first_order > 10.0 * tol_ms,
+            "the test must tell the rules apart"
+        );
+        // Squaring the kernel's root adds 2 roundings (√ and the product).
+        assert!((got_ms - exact).abs() <= tol_ms + 4.0 * EPS * exact);
+    }
+}
+
+/// A capsize under a constant saturated torque: the estimate is a constant moment 100
+/// (Ω̂ = 0, φ̂ = π/2) against a true wave of F = 2, so u_cmd ≈ −100 stays beyond the
+/// small actuator's reach and u ≡ −u_max until the wave tips the ship over.
+fn saturated_capsize(dt: f64) -> (SimSettings, SampleParams) {
+    let sim = settings(dt, 20.0);
+    let mut p = sample(
+        0.1,
+        (2.0, 3.0),
+        wave(2.0, 1.0, 0.0, 0.0),
+        UnbalancedMassActuator::paper(0.01),
+        (0.0, 0.0),
+    );
+    p.estimate = wave(100.0, 0.0, std::f64::consts::FRAC_PI_2, 0.0);
+    (sim, p)
+}
+
+#[test]
+fn effort_and_saturated_time_of_a_capsize_stop_at_the_interpolated_crossing() {
+    // u ≡ −u_max exactly at every stage (checked on the trajectory), so ∫u² dt up to the
+    // capsize is u_max² t_c exactly, and the saturated-time fraction is 1. The kernel adds
+    // fl(6u²) per whole step and 6 u² f for the crossing's step (the quadratic's terms in
+    // f², f³ cancel up to ≤ 8 roundings of 6 u²), times h/6: as in the constant-demand
+    // test, ≤ (N/2 + 5) ε relative for the whole steps, plus 10 ε for the last one. The
+    // old metric integrated the whole last step: (1 − f) h u_max² too much, here more
+    // than 100× that bound (asserted).
+    let (sim, p) = saturated_capsize(0.01);
+    let u_max = p.actuator.max_torque();
+    let (m, tr) = support::record(&sim, &p, 1);
+    assert!(m.capsized, "{m:?}");
+    assert!(tr.u.iter().all(|&u| u == -u_max) && tr.saturated.iter().all(|&s| s));
+    let t_c = m.capsize_time.expect("a capsize time");
+    let n = (t_c / sim.dt).floor();
+    let f = t_c / sim.dt - n;
+    assert!(
+        f > 0.05 && f < 0.95,
+        "the crossing is inside its step: f = {f}"
+    );
+    let expect = u_max * u_max * t_c;
+    let tol = ((n + 1.0) / 2.0 + 15.0) * EPS * expect;
+    let overshoot = (1.0 - f) * sim.dt * u_max * u_max;
+    eprintln!(
+        "effort {} vs u_max² t_c = {expect}: |Δ| {:.3e} ≤ {tol:.3e} (whole last step: +{overshoot:.1e})",
+        m.control_effort,
+        (m.control_effort - expect).abs()
+    );
+    assert!(overshoot > 100.0 * tol);
+    assert!((m.control_effort - expect).abs() <= tol);
+    // (n + 1 − (1 − f)) / (n + f): a few roundings of numbers ≤ n + 1.
+    assert!((m.saturated_fraction - 1.0).abs() <= 4.0 * (n + 1.0) * EPS / n);
+    assert_eq!(m.run_time, t_c);
+}
+
+#[test]
+fn the_saturated_fraction_of_a_capsize_counts_its_last_step_to_the_crossing() {
+    // A small actuator against the paper's law near resonance: saturated part of the
+    // time, then a capsize. Recounted from the trajectory (every step's start): each step
+    // counts its width while saturated at its start (the capsize's step only t_c − t_n);
+    // over t_c.
+    let sim = settings(0.01, 100.0);
+    let p = sample(
+        0.1,
+        (2.0, 3.0),
+        wave(0.3, 0.9, 0.0, 0.0),
+        UnbalancedMassActuator::paper(0.02),
+        (0.0, 0.0),
+    );
+    let (m, tr) = support::record(&sim, &p, 1);
+    assert!(m.capsized, "{m:?}");
+    let last = tr.len() - 1;
+    let t_c = tr.t[last];
+    let mut sat = 0.0;
+    for k in 0..last {
+        if tr.saturated[k] {
+            sat += tr.t[k + 1] - tr.t[k];
+        }
+    }
+    let whole = tr.saturated[..last].iter().filter(|&&s| s).count();
+    assert!(
+        whole > 0 && whole < last,
+        "partly saturated: {whole} of {last}"
+    );
+    assert!(tr.saturated[last - 1], "saturated in the capsize's step");
+    let expect = sat / t_c;
+    // Sums of ≤ N terms of ≤ h each, in steps or in time: ≤ 4 N ε relative.
+    let tol = 4.0 * last as f64 * EPS * expect;
+    assert!(
+        (m.saturated_fraction - expect).abs() <= tol,
+        "{} vs {expect}",
+        m.saturated_fraction
+    );
+}
+
+#[test]
+fn a_capsized_run_peaks_at_the_crossing_value() {
+    // Uncontrolled escape: α climbs through the threshold; the last point before the
+    // crossing is below it, the crossing is the threshold itself.
+    for threshold in [1.0, 1.5] {
+        let mut sim = settings(1e-2, 20.0);
+        sim.capsize_threshold = threshold;
+        let p = sample(
+            0.1,
+            (2.0, 3.0),
+            wave(0.5, 0.8, 0.0, 0.0),
+            no_torque(),
+            (0.0, 0.0),
+        );
+        let m = support::simulate::<f64>(&sim, &[p])[0];
+        assert!(m.capsized, "{m:?}");
+        assert_eq!(m.peak_abs_alpha, threshold);
     }
 }
 

@@ -267,14 +267,21 @@ def test_roll_message_count_follows_record_every(sweep: Sweep):
             steps_run = {round(x), round(x) + 1}
         else:
             steps_run = {round(x)}
-        counts = {math.ceil(s / RECORD_EVERY) for s in steps_run}
+        # The regular points, then the run's last point.
+        counts = {math.ceil(s / RECORD_EVERY) + 1 for s in steps_run}
         roll = sweep.channels[f"/cell/{cell}/roll"].messages
         assert len(roll) in counts, (cell, len(roll), counts)
         for stream in ("actuator", "wave"):
             assert len(sweep.channels[f"/cell/{cell}/{stream}"].messages) == len(roll)
-        # The points are n = 0, k, 2k, ...: t = n dt.
-        for i, (*_, msg) in enumerate(roll):
+        # The points are n = 0, k, 2k, ...: t = n dt; the last is the end of the run.
+        for i, (*_, msg) in enumerate(roll[:-1]):
             assert math.isclose(msg["t"], i * RECORD_EVERY * DT, rel_tol=0, abs_tol=1e-9)
+        last = roll[-1][3]
+        assert last["t"] == float(row["run_time"]), (cell, last)
+        if md["capsized"] == "true":
+            assert last["alpha"] == 1.0, "a capsize ends at its crossing of the threshold"
+        else:
+            assert last["alpha"] == float(row["final_alpha"])
 
 
 def test_times_and_order_are_deterministic(sweep: Sweep):

@@ -79,8 +79,8 @@ mod sweep;
 pub use dist::{Distribution, U_MAX, U_MIN, normal_cdf, normal_quantile};
 pub use error::ParamError;
 pub use kernel::{
-    DIVERGENCE_LIMIT, Derivative, Isa, Kernel, NoObserver, Observer, OffMetrics, PointLanes,
-    SampleMetrics, State, rk4_step, simulate,
+    DIVERGENCE_LIMIT, Derivative, EndLanes, Isa, Kernel, NoObserver, Observer, OffMetrics,
+    PointLanes, SampleMetrics, State, rk4_step, simulate,
 };
 pub use lane::{Bools, F64s, F64x4, F64x8, Lane, Mask};
 pub use model::actuator::{ActuatorResponse, MAX_TORQUE, UnbalancedMassActuator, saturate};

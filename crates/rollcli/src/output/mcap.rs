@@ -459,8 +459,8 @@ mod tests {
         }
     }
 
-    /// Two runs: the paper's case recorded every 10th point (100 points), and a weak,
-    /// saturating actuator recorded every 7th point (143 points).
+    /// Two runs: the paper's case recorded every 10th point (100 points and the end), and
+    /// a weak, saturating actuator recorded every 7th point (143 points and the end).
     fn two_runs() -> Vec<Owned> {
         let sim = SimSettings::new(1e-3, 1.0);
         let (m1, t1) = rollcore::record(
@@ -545,8 +545,8 @@ mod tests {
     #[test]
     fn two_runs_read_back_exactly() -> anyhow::Result<()> {
         let owned = two_runs();
-        assert_eq!(owned[0].trajectory.len(), 100);
-        assert_eq!(owned[1].trajectory.len(), 143);
+        assert_eq!(owned[0].trajectory.len(), 101);
+        assert_eq!(owned[1].trajectory.len(), 144);
         assert!(owned[1].trajectory.saturated.iter().any(|&s| s));
         assert!(owned[1].trajectory.saturated.iter().any(|&s| !s));
         let runs: Vec<RecordedRun<'_>> = owned.iter().map(Owned::run).collect();
@@ -650,7 +650,7 @@ mod tests {
         );
         assert_eq!(summary.channels.len(), 6);
         let stats = summary.stats.as_ref().expect("statistics");
-        assert_eq!(stats.message_count, 3 * (100 + 143));
+        assert_eq!(stats.message_count, 3 * (101 + 144));
         for ch in summary.channels.values() {
             let o = owned
                 .iter()

@@ -213,6 +213,7 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
             e: [e0, e1, e1, e2],
             continuous: !sampled && !all_off,
             cmd0: held_cmd,
+            cmd3: held_cmd,
             // Written out: a closure (as in `array::map`) would be compiled without the
             // kernel's instruction set.
             u: if all_off {
@@ -232,13 +233,15 @@ fn run_closed_loop<L: Lane, O: Observer<L>>(
         if let Some(r) = &rates {
             rotors.advance(r, dt, n + 1);
             peak_omega = peak_omega.simd_max(rotors.omega.select(live, zero));
-            actuator = Some((r.omega0, r.arm0));
+            actuator = Some(((r.omega0, r.arm0), (rotors.omega, rotors.arm)));
         }
         StepOut {
             x_new,
             cmd0: rhs.cmd0,
+            cmd_end: rhs.cmd3,
             u: rhs.u,
             moment: w0,
+            moment_end: w2,
             actuator,
         }
     });

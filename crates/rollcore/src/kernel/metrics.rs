@@ -21,19 +21,24 @@ pub struct SampleMetrics {
     pub settled: bool,
     /// Last entry into the band (interpolated); `None` when not settled.
     pub settling_time: Option<f64>,
-    /// Largest |α| on the sample points.
+    /// Largest |α| on the sample points; for a capsized run the crossing value (the
+    /// threshold), which the points before it stay below.
     pub peak_abs_alpha: f64,
-    /// Root mean square of α on the sample points up to the end (or the capsize).
+    /// Root mean square of α over the run, √(∫α² dt / run_time), by the trapezoid rule on
+    /// the sample points (second order in dt): to the end, or to the interpolated capsize.
     pub rms_alpha: f64,
-    /// Fraction of the run during which the actuator's command was saturated.
+    /// Fraction of the run time during which the actuator's command was saturated (from
+    /// the command at each step's start; a capsize's step counts to the crossing).
     pub saturated_fraction: f64,
     /// Number of separate saturated intervals.
     pub saturation_episodes: u32,
     /// Largest rotor speed ω reached (rad/s).
     pub peak_omega: f64,
-    /// Control effort ∫ u² dt of the delivered torque (RK4 quadrature).
+    /// Control effort ∫ u² dt of the delivered torque (RK4 quadrature), to the end or to
+    /// the interpolated capsize.
     pub control_effort: f64,
-    /// Simulated time of this sample (the duration, or the time of the stop).
+    /// Simulated time of this sample: the duration, the capsize time, or the end of the
+    /// step in which the state diverged.
     pub run_time: f64,
     /// α at the end of the run (the last finite state if it stopped).
     pub final_alpha: f64,
@@ -78,6 +83,10 @@ fn ones<L: Lane>(m: L::Mask) -> L {
 }
 
 /// Lane-wise accumulators behind [`SampleMetrics`]. Lanes that stopped keep their values.
+///
+/// Everything that depends on the time of a stop is settled when the stop happens (a
+/// rare branch, [`MetricsLanes::stop`]) or in [`MetricsLanes::finish`]: the per-step work
+/// is additions, products and selects only, with no division.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct MetricsLanes<L: Lane> {
     band: L,
@@ -88,17 +97,47 @@ pub(crate) struct MetricsLanes<L: Lane> {
     cross_now: L,
     prev_abs: L,
     peak_abs: L,
+    /// α² at sample point 0 (0 for a start beyond the finite range).
+    first_sq: L,
+    /// Σ α² over the sample points of the run (0 up to the last before a stop).
     sum_sq: L,
+    /// Saturated time in steps: whole steps, plus the part of a capsize's step before
+    /// the crossing.
     sat_steps: L,
     episodes: L,
     sat_prev: L::Mask,
     peak_u_sq: L,
+    /// Σ of the steps' RK4 sums u1² + 2 u2² + 2 u3² + u4² (six times the mean of u² over
+    /// a step), the capsize's step only up to the crossing.
     effort: L,
     pub(crate) stopped: L::Mask,
     capsized: L::Mask,
     stop_n: L,
+    /// α at the last sample point before the stop.
     stop_prev: L,
-    stop_now: L,
+    /// The part of the stopping step before the stop: the interpolated crossing of a
+    /// capsize, 1 for a divergence.
+    stop_frac: L,
+}
+
+/// The values at the end of a recorded run: the end of the last step, or the
+/// interpolated capsize crossing (for a divergence, the last finite state), lane-wise.
+#[derive(Debug, Clone, Copy)]
+pub struct EndLanes<L> {
+    /// Time of the point.
+    pub t: L,
+    /// Roll angle α (the capsize threshold at a crossing).
+    pub alpha: L,
+    /// Roll rate α'.
+    pub rate: L,
+    /// True wave moment.
+    pub moment: L,
+    /// Commanded torque u_cmd (at the last RK4 stage).
+    pub u_cmd: L,
+    /// Delivered torque u (at the last RK4 stage).
+    pub u: L,
+    /// The actuator's states (ω, a = A / |A|), when it has them.
+    pub actuator: Option<(L, L)>,
 }
 
 impl<L: Lane> MetricsLanes<L> {
@@ -106,6 +145,9 @@ impl<L: Lane> MetricsLanes<L> {
     pub(crate) fn new(band: L, alpha0: L) -> Self {
         let a = alpha0.simd_abs();
         let f = L::Mask::splat(false);
+        // An unvalidated start beyond the finite range must not put inf in the sum.
+        let first_sq =
+            (alpha0 * alpha0).select(a.simd_le(L::splat(DIVERGENCE_LIMIT)), L::splat(0.0));
         Self {
             band,
             inside: a.simd_le(band),
@@ -115,8 +157,8 @@ impl<L: Lane> MetricsLanes<L> {
             cross_now: L::splat(0.0),
             prev_abs: a,
             peak_abs: a,
-            // An unvalidated start beyond the finite range must not put inf in the sum.
-            sum_sq: (alpha0 * alpha0).select(a.simd_le(L::splat(DIVERGENCE_LIMIT)), L::splat(0.0)),
+            first_sq,
+            sum_sq: first_sq,
             sat_steps: L::splat(0.0),
             episodes: L::splat(0.0),
             sat_prev: f,
@@ -126,12 +168,14 @@ impl<L: Lane> MetricsLanes<L> {
             capsized: f,
             stop_n: L::splat(0.0),
             stop_prev: L::splat(0.0),
-            stop_now: L::splat(0.0),
+            stop_frac: L::splat(1.0),
         }
     }
 
     /// Records the actuator during a step (lanes `live`): saturation of the command at
-    /// the step's start, u² there, and the step's RK4 sum u1² + 2 u2² + 2 u3² + u4².
+    /// the step's start, u² there, and the step's RK4 sum u1² + 2 u2² + 2 u3² + u4². A
+    /// lane that capsizes in the step gives back the part after the crossing in
+    /// [`MetricsLanes::stop`].
     #[inline(always)]
     pub(crate) fn actuation(&mut self, live: L::Mask, saturated: L::Mask, u0_sq: L, effort: L) {
         let sat = saturated & live;
@@ -162,14 +206,55 @@ impl<L: Lane> MetricsLanes<L> {
         self.sum_sq += (alpha * alpha).select(live, L::splat(0.0));
     }
 
-    /// Marks lanes `stopping` as stopped in step `n`, from α = `prev` to α = `now`.
+    /// Marks lanes `stopping` as stopped in step `n`, from α = `prev` to α = `now`; lanes
+    /// `capsized` among them crossed `threshold`. `saturated` and `u_sq` = (u1², u2² + u3²,
+    /// u4²) are the step's actuator, `effort` its RK4 sum, as counted whole by
+    /// [`MetricsLanes::actuation`]. Returns f, the part of the step before the stop (1 for a divergence).
+    ///
+    /// A capsize ends the run at the interpolated crossing t_c = (n + f) h: the peak |α|
+    /// becomes the threshold, and the saturated time and ∫u² dt get only the part of the
+    /// step before t_c (∫u² by the quadratic through u1², (u2² + u3²)/2 and u4² at the
+    /// step's start, middle and end, which over the whole step is the RK4 rule). A
+    /// divergence keeps its whole last step.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub(crate) fn stop(&mut self, n: L, stopping: L::Mask, capsized: L::Mask, prev: L, now: L) {
+    pub(crate) fn stop(
+        &mut self,
+        n: L,
+        stopping: L::Mask,
+        capsized: L::Mask,
+        threshold: L,
+        (prev, now): (L, L),
+        saturated: L::Mask,
+        u_sq: [L; 3],
+        effort: L,
+    ) -> L {
+        let zero = L::splat(0.0);
+        let one = L::splat(1.0);
+        let caps = capsized & stopping;
         self.stopped = self.stopped | stopping;
-        self.capsized = self.capsized | (capsized & stopping);
+        self.capsized = self.capsized | caps;
         self.stop_n = n.select(stopping, self.stop_n);
         self.stop_prev = prev.select(stopping, self.stop_prev);
-        self.stop_now = now.select(stopping, self.stop_now);
+        // The linear crossing of the threshold within the step (1 when the end state is
+        // not a number to interpolate to).
+        let interpolable = now.simd_le(L::splat(f64::MAX)) & now.simd_gt(prev);
+        let crossing = ((threshold - prev) / (now - prev))
+            .simd_max(zero)
+            .simd_min(one);
+        let frac = crossing.select(caps & interpolable, one);
+        self.stop_frac = frac.select(stopping, self.stop_frac);
+        // The step was counted whole in `actuation`: take back the part after t_c.
+        self.sat_steps -= (one - frac).select(saturated & caps, zero);
+        self.peak_abs = self.peak_abs.simd_max(threshold.select(caps, zero));
+        // 6 ∫₀^f p(θ) dθ for the quadratic p through (0, a), (1/2, m2 / 2), (1, b).
+        let [a, m2, b] = u_sq;
+        let f2 = frac * frac;
+        let partial = a * frac * L::splat(6.0)
+            + (m2 * L::splat(2.0) - a * L::splat(3.0) - b) * f2 * L::splat(3.0)
+            + (a - m2 + b) * f2 * frac * L::splat(4.0);
+        self.effort -= (effort - partial).select(caps, zero);
+        frac
     }
 
     /// Extracts the metrics of lane `i` at the end of a run under `sim`.
@@ -181,25 +266,16 @@ impl<L: Lane> MetricsLanes<L> {
         final_state: (f64, f64),
     ) -> SampleMetrics {
         let (h, steps) = (sim.dt, sim.run_steps());
-        let (threshold, dwell) = (sim.capsize_threshold, sim.settling_dwell);
+        let dwell = sim.settling_dwell;
         let stopped = self.stopped.test(i);
         let capsized = self.capsized.test(i);
         let stop_n = self.stop_n.extract(i);
-        let steps_run = if stopped { stop_n + 1.0 } else { steps as f64 };
-        let capsize_time = capsized.then(|| {
-            let (prev, now) = (self.stop_prev.extract(i), self.stop_now.extract(i));
-            let frac = if now.is_finite() && now > prev {
-                ((threshold - prev) / (now - prev)).clamp(0.0, 1.0)
-            } else {
-                1.0
-            };
-            (stop_n + frac) * h
-        });
-        let run_time = if stopped {
-            capsize_time.unwrap_or(steps_run * h)
-        } else {
-            steps as f64 * h
-        };
+        let frac = self.stop_frac.extract(i);
+        // The run in steps: to the end, to the crossing of a capsize, or through the
+        // step of a divergence.
+        let span = if stopped { stop_n + frac } else { steps as f64 };
+        let capsize_time = capsized.then(|| (stop_n + frac) * h);
+        let run_time = span * h;
         let inside_at_end = !stopped && self.inside.test(i);
         let entry = inside_at_end.then(|| {
             if self.crossed.test(i) {
@@ -229,15 +305,8 @@ impl<L: Lane> MetricsLanes<L> {
             settled,
             settling_time,
             peak_abs_alpha: self.peak_abs.extract(i),
-            // Sample points 0..=n of a run that stopped in step n (its last point is n).
-            rms_alpha: (self.sum_sq.extract(i)
-                / (if stopped {
-                    stop_n + 1.0
-                } else {
-                    steps as f64 + 1.0
-                }))
-            .sqrt(),
-            saturated_fraction: self.sat_steps.extract(i) / steps_run,
+            rms_alpha: self.rms(i, sim, final_state.0),
+            saturated_fraction: self.sat_steps.extract(i) / span,
             saturation_episodes: self.episodes.extract(i) as u32,
             peak_omega: omega_of_u_sq(self.peak_u_sq.extract(i)),
             control_effort: self.effort.extract(i) * (h / 6.0),
@@ -245,6 +314,32 @@ impl<L: Lane> MetricsLanes<L> {
             final_alpha: final_state.0,
             final_rate: final_state.1,
             off: None,
+        }
+    }
+
+    /// RMS α of lane `i` over its run, √(∫α² dt / T) by the trapezoid rule on the sample
+    /// points (second order in h): to the end (α = `last` there), to the crossing of a
+    /// capsize (α = the threshold there, the last step's part by the trapezoid on its
+    /// chord), or to the last finite point of a divergence.
+    fn rms(&self, i: usize, sim: &SimSettings, last: f64) -> f64 {
+        let (sum, first) = (self.sum_sq.extract(i), self.first_sq.extract(i));
+        let (integral, span) = if !self.stopped.test(i) {
+            (sum - 0.5 * (first + last * last), sim.run_steps() as f64)
+        } else {
+            let (n, prev) = (self.stop_n.extract(i), self.stop_prev.extract(i));
+            let whole = sum - 0.5 * (first + prev * prev);
+            if self.capsized.test(i) {
+                let f = self.stop_frac.extract(i);
+                let c = sim.capsize_threshold;
+                (whole + 0.5 * f * (prev * prev + c * c), n + f)
+            } else {
+                (whole, n)
+            }
+        };
+        if span > 0.0 {
+            (integral.max(0.0) / span).sqrt()
+        } else {
+            first.sqrt()
         }
     }
 }

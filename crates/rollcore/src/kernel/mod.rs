@@ -19,7 +19,7 @@ pub(crate) mod step;
 
 pub use dispatch::Isa;
 pub use integrate::{Derivative, State, rk4_step};
-pub use metrics::{OffMetrics, SampleMetrics};
+pub use metrics::{EndLanes, OffMetrics, SampleMetrics};
 
 use serde::{Deserialize, Serialize};
 
@@ -117,6 +117,10 @@ pub struct PointLanes<L> {
 
 /// Watches the sample points of a run (e.g. to record a trajectory).
 pub trait Observer<L: Lane> {
+    /// Whether the observer watches the points at all (false: the kernel skips the
+    /// bookkeeping of the last point).
+    const WATCHES: bool = true;
+
     /// Called at sample point `n` for the lanes still running.
     fn point(&mut self, n: u64, p: &PointLanes<L>);
 
@@ -124,6 +128,11 @@ pub trait Observer<L: Lane> {
     /// ω, arm a = A / |A|) instead of following (19)–(20).
     #[inline(always)]
     fn actuator_state(&mut self, _n: u64, _omega: L, _arm: L) {}
+
+    /// Called once after the run with each lane's last point: the end of the run, or the
+    /// interpolated capsize crossing (the last finite state of a divergence).
+    #[inline(always)]
+    fn end(&mut self, _end: &EndLanes<L>) {}
 }
 
 /// An observer that does nothing (compiled away).
@@ -131,6 +140,8 @@ pub trait Observer<L: Lane> {
 pub struct NoObserver;
 
 impl<L: Lane> Observer<L> for NoObserver {
+    const WATCHES: bool = false;
+
     #[inline(always)]
     fn point(&mut self, _: u64, _: &PointLanes<L>) {}
 }

@@ -49,14 +49,17 @@ pub(crate) fn run_lanes<L: Lane, O: Observer<L>>(
             e: [e0, e1, e1, e2],
             continuous,
             cmd0: held_cmd,
+            cmd3: held_cmd,
             u: [held_u; 4],
         };
         let x_new = rk4_step(x, h, &mut rhs);
         StepOut {
             x_new,
             cmd0: rhs.cmd0,
+            cmd_end: rhs.cmd3,
             u: rhs.u,
             moment: w0,
+            moment_end: w2,
             actuator: None,
         }
     });

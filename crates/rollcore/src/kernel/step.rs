@@ -12,9 +12,9 @@
 //! and spills, measured with callgrind). Expanded in place, the step's locals are the
 //! kernel's own.
 
-use crate::kernel::DIVERGENCE_LIMIT;
 use crate::kernel::integrate::{Derivative, State};
-use crate::kernel::metrics::{MetricsLanes, SampleMetrics};
+use crate::kernel::metrics::{EndLanes, MetricsLanes, SampleMetrics};
+use crate::kernel::{DIVERGENCE_LIMIT, Observer};
 use crate::lane::{Lane, Mask};
 use crate::model::actuator::saturate;
 use crate::model::controller::{LawLanes, paper_law};
@@ -139,6 +139,8 @@ pub(crate) struct ClosedLoop<L: Lane, C, T> {
     pub(crate) continuous: bool,
     /// Command at stage 0 (or the held command).
     pub(crate) cmd0: L,
+    /// Command at stage 3, at the step's end (or the held command).
+    pub(crate) cmd3: L,
     /// Delivered torque at each stage.
     pub(crate) u: [L; 4],
 }
@@ -150,6 +152,9 @@ impl<L: Lane, C: Command<L>, T: Torque<L>> Derivative<L, 2> for ClosedLoop<L, C,
             let c = self.law.command(y[0], y[1], self.e[stage]);
             if stage == 0 {
                 self.cmd0 = c;
+            }
+            if stage == 3 {
+                self.cmd3 = c;
             }
             self.u[stage] = self.actuator.torque(stage, c);
         }
@@ -168,10 +173,33 @@ pub(crate) struct StepOut<L> {
     pub(crate) cmd0: L,
     /// The delivered torque at the four RK4 stages.
     pub(crate) u: [L; 4],
+    /// The command at the step's end (the last RK4 stage's, or the held command).
+    pub(crate) cmd_end: L,
     /// The true wave moment at the step's start.
     pub(crate) moment: L,
-    /// The actuator's states (ω, a = A / |A|) at the step's start, when it has them.
-    pub(crate) actuator: Option<(L, L)>,
+    /// The true wave moment at the step's end.
+    pub(crate) moment_end: L,
+    /// The actuator's states (ω, a = A / |A|) at the step's start and at its end, when
+    /// it has them.
+    pub(crate) actuator: Option<((L, L), (L, L))>,
+}
+
+/// Whether `_obs` watches the points of lanes like `_state` ([`Observer::WATCHES`]).
+#[inline(always)]
+pub(crate) fn watches<L: Lane, O: Observer<L>>(_obs: &O, _state: &State<L>) -> bool {
+    O::WATCHES
+}
+
+/// `v` in every lane of the lane type of `_state`.
+#[inline(always)]
+pub(crate) fn splat_like<L: Lane>(_state: &State<L>, v: f64) -> L {
+    L::splat(v)
+}
+
+/// a + (b − a) f, lane-wise.
+#[inline(always)]
+fn lerp<L: Lane>(a: L, b: L, f: L) -> L {
+    a + (b - a) * f
 }
 
 /// What ends every step: the actuator's metrics, the stop of lanes that capsize or
@@ -180,6 +208,7 @@ pub(crate) struct StepEnd<L> {
     u_max: L,
     threshold: L,
     limit: L,
+    dt: L,
 }
 
 impl<L: Lane> StepEnd<L> {
@@ -190,39 +219,55 @@ impl<L: Lane> StepEnd<L> {
             u_max: batch.u_max,
             threshold: L::splat(sim.capsize_threshold),
             limit: L::splat(DIVERGENCE_LIMIT),
+            dt: L::splat(sim.dt),
         }
     }
 
-    /// Ends step `n` from `x` to `x_new`, with the command `cmd0` at its start and the
-    /// delivered torque `u` at its four stages; returns the state the lanes keep and
-    /// whether every lane has now stopped.
+    /// Ends step `n` (its output `s`) from `x`; returns the state the lanes keep and
+    /// whether every lane has now stopped. A lane that stops here leaves its last point
+    /// (the interpolated capsize crossing, or the last finite state) in `end`.
     #[inline(always)]
     pub(crate) fn apply(
         &self,
         m: &mut MetricsLanes<L>,
         n: u64,
-        cmd0: L,
-        u: &[L; 4],
+        s: &StepOut<L>,
         x: &State<L>,
-        x_new: &State<L>,
+        end: Option<&mut EndLanes<L>>,
     ) -> (State<L>, bool) {
+        let (u, x_new) = (&s.u, &s.x_new);
         let live = !m.stopped;
-        // RK4 quadrature of u² over the step, without its factor h/6 (applied at the end).
-        let u0_sq = u[0] * u[0];
-        let effort = u0_sq + u[3] * u[3] + (u[1] * u[1] + u[2] * u[2]) * L::splat(2.0);
-        m.actuation(live, cmd0.simd_abs().simd_gt(self.u_max), u0_sq, effort);
-
         let ok = x_new[0].simd_le(self.threshold)
             & x_new[0].simd_ge(-self.limit)
             & x_new[1].simd_abs().simd_le(self.limit);
         let stopping = live & !ok;
-        let nf = L::splat(n as f64);
         let running = live & ok;
+        // RK4 quadrature of u² over the step, without its factor h/6 (applied at the end).
+        let u0_sq = u[0] * u[0];
+        let u3_sq = u[3] * u[3];
+        let mid_sq = u[1] * u[1] + u[2] * u[2];
+        let effort = u0_sq + u3_sq + mid_sq * L::splat(2.0);
+        let saturated = s.cmd0.simd_abs().simd_gt(self.u_max);
+        m.actuation(live, saturated, u0_sq, effort);
+
+        let nf = L::splat(n as f64);
         let mut all_stopped = false;
         if stopping.any() {
             let capsized = x_new[0].simd_gt(self.threshold);
-            m.stop(nf, stopping, capsized, x[0], x_new[0]);
+            let frac = m.stop(
+                nf,
+                stopping,
+                capsized,
+                self.threshold,
+                (x[0], x_new[0]),
+                saturated,
+                [u0_sq, mid_sq, u3_sq],
+                effort,
+            );
             all_stopped = !running.any();
+            if let Some(end) = end {
+                Self::last_point(end, stopping, capsized & stopping, frac, n, s, x, self);
+            }
         }
         let kept = State::new(
             x_new[0].select(running, x[0]),
@@ -230,6 +275,44 @@ impl<L: Lane> StepEnd<L> {
         );
         m.point(nf, running, kept[0]);
         (kept, all_stopped)
+    }
+
+    /// Leaves in `end` the last point of lanes `stopping` in step `n` (output `s`, from
+    /// `x`): at the crossing (the part `frac` of the step) of those that capsized, `caps`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn last_point(
+        end: &mut EndLanes<L>,
+        stopping: L::Mask,
+        caps: L::Mask,
+        frac: L,
+        n: u64,
+        s: &StepOut<L>,
+        x: &State<L>,
+        this: &Self,
+    ) {
+        let (u, x_new) = (&s.u, &s.x_new);
+        let nf = L::splat(n as f64);
+        {
+            // The last point: a capsize's crossing (in time, linearly within the step),
+            // a divergence's last finite state.
+            let f = frac.select(caps, L::splat(0.0));
+            let rate_ok = x_new[1].simd_abs().simd_le(this.limit);
+            let st = stopping;
+            end.t = ((nf + f) * this.dt).select(st, end.t);
+            end.alpha = this.threshold.select(caps, x[0]).select(st, end.alpha);
+            end.rate = lerp(x[1], x_new[1], f)
+                .select(rate_ok, x[1])
+                .select(st, end.rate);
+            end.moment = lerp(s.moment, s.moment_end, f).select(st, end.moment);
+            end.u_cmd = lerp(s.cmd0, s.cmd_end, f).select(st, end.u_cmd);
+            end.u = lerp(u[0], u[3], f).select(st, end.u);
+            if let (Some(((w0, a0), (w1, a1))), Some((w, a))) = (s.actuator, end.actuator.as_mut())
+            {
+                *w = lerp(w0, w1, f).select(st, *w);
+                *a = lerp(a0, a1, f).select(st, *a);
+            }
+        }
     }
 }
 
@@ -250,6 +333,20 @@ macro_rules! drive {
         let ends = $crate::kernel::step::StepEnd::new(sim, batch);
         let mut x = batch.x0;
         let mut m = $crate::kernel::metrics::MetricsLanes::new(batch.band, x[0]);
+        let zero = $crate::kernel::step::splat_like(&x, 0.0);
+        // The last point of each lane: filled at its stop, or after the loop. (Only an
+        // observer reads it; without one the compiler drops it.)
+        let mut end = $crate::kernel::metrics::EndLanes {
+            t: zero,
+            alpha: zero,
+            rate: zero,
+            moment: zero,
+            u_cmd: zero,
+            u: zero,
+            actuator: None,
+        };
+        let (mut last_cmd, mut last_u, mut last_moment) = (zero, zero, zero);
+        let watches = $crate::kernel::step::watches(&*obs, &x);
         let mut n: u64 = 0;
         while n < steps {
             let $n = n;
@@ -259,8 +356,11 @@ macro_rules! drive {
                 let $x = &x;
                 $step
             };
-            if let Some((omega, arm)) = s.actuator {
+            if let Some(((omega, arm), _)) = s.actuator {
                 obs.actuator_state(n, omega, arm);
+                if end.actuator.is_none() {
+                    end.actuator = Some((zero, zero));
+                }
             }
             obs.point(
                 n,
@@ -274,11 +374,31 @@ macro_rules! drive {
                 },
             );
             let all_stopped;
-            (x, all_stopped) = ends.apply(&mut m, n, s.cmd0, &s.u, &x, &s.x_new);
+            (x, all_stopped) = ends.apply(&mut m, n, &s, &x, watches.then_some(&mut end));
+            if watches {
+                (last_cmd, last_u, last_moment) = (s.cmd_end, s.u[3], s.moment_end);
+                if let (Some((_, (omega, arm))), Some((w, a))) = (s.actuator, end.actuator.as_mut())
+                {
+                    let running = !m.stopped;
+                    *w = omega.select(running, *w);
+                    *a = arm.select(running, *a);
+                }
+            }
             n += 1;
             if all_stopped {
                 break;
             }
+        }
+        // Lanes that ran to the end end there, at the last step's final stage.
+        let running = !m.stopped;
+        end.t = $crate::kernel::step::splat_like(&x, steps as f64 * dt).select(running, end.t);
+        end.alpha = x[0].select(running, end.alpha);
+        end.rate = x[1].select(running, end.rate);
+        end.moment = last_moment.select(running, end.moment);
+        end.u_cmd = last_cmd.select(running, end.u_cmd);
+        end.u = last_u.select(running, end.u);
+        if watches {
+            obs.end(&end);
         }
         (m, x)
     }};

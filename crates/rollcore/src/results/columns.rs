@@ -263,12 +263,12 @@ pub const SAMPLE_METRICS: &[ColumnDef<SampleMetrics>] = columns! { SampleMetrics
     "settling_time", Float, "1/ω0", "settling time", Always, |m| m.settling_time.into(),
         "The last entry into the band, interpolated (empty if not settled).";
     "peak_abs_alpha", Float, "φv", "peak |α|", Always, |m| Value::Float(m.peak_abs_alpha),
-        "Largest |α| on the sample points.";
+        "Largest |α| on the sample points; for a capsized run the crossing value, the threshold.";
     "rms_alpha", Float, "φv", "RMS α", Always, |m| Value::Float(m.rms_alpha),
-        "Root mean square of α on the sample points up to the end (or the stop).";
+        "Root mean square of α over the run, √(∫α² dt / run_time), by the trapezoid rule on the sample points: to the end, or to the interpolated capsize (α = the threshold there).";
     "saturated_fraction", Float, "", "saturated-time fraction", Always,
         |m| Value::Float(m.saturated_fraction),
-        "Fraction of the steps whose command, at the step's start, was beyond the actuator's reach.";
+        "Fraction of the run time during which the command (at each step's start) was beyond the actuator's reach; a capsized run's last step counts up to the crossing.";
     "saturation_episodes", Int, "", "saturation episodes", Always,
         |m| Value::Int(u64::from(m.saturation_episodes)),
         "Number of separate saturated intervals.";
@@ -276,7 +276,7 @@ pub const SAMPLE_METRICS: &[ColumnDef<SampleMetrics>] = columns! { SampleMetrics
         "Largest rotor speed ω reached.";
     "control_effort", Float, "plant units² · 1/ω0", "∫u² dt", Always,
         |m| Value::Float(m.control_effort),
-        "Control effort ∫u² dt of the delivered torque (RK4 quadrature).";
+        "Control effort ∫u² dt of the delivered torque (RK4 quadrature), to the end or to the interpolated capsize.";
     "run_time", Float, "1/ω0", "run time", Always, |m| Value::Float(m.run_time),
         "Simulated time: the duration, or the time of the stop.";
     "final_alpha", Float, "φv", "final α", Always, |m| Value::Float(m.final_alpha),

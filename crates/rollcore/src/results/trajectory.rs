@@ -2,11 +2,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::kernel::{Kernel, Observer, PointLanes, SampleMetrics};
+use crate::kernel::{EndLanes, Kernel, Observer, PointLanes, SampleMetrics};
 use crate::model::actuator::UnbalancedMassActuator;
 use crate::sample::{SampleParams, SimSettings};
 
-/// A recorded run, one entry per kept sample point (column layout).
+/// A recorded run, one entry per kept sample point (column layout), always ending with
+/// the run's last point: t = duration, or the interpolated capsize crossing (α = the
+/// threshold), or the last finite state of a diverged run.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
     /// Time.
@@ -104,6 +106,37 @@ struct Recorder {
     out: Trajectory,
 }
 
+impl Recorder {
+    /// Appends a point with command `u_cmd` and, when the actuator has them, its states.
+    #[allow(clippy::too_many_arguments)]
+    fn push(
+        &mut self,
+        t: f64,
+        alpha: f64,
+        rate: f64,
+        moment: f64,
+        u_cmd: f64,
+        u: f64,
+        state: Option<(f64, f64)>,
+    ) {
+        let mut r = self.actuator.respond(u_cmd);
+        if let Some((omega, arm)) = state {
+            r.omega = omega;
+            r.sign_a = arm;
+        }
+        let o = &mut self.out;
+        o.t.push(t);
+        o.alpha.push(alpha);
+        o.rate.push(rate);
+        o.moment.push(moment);
+        o.u_cmd.push(u_cmd);
+        o.u.push(u);
+        o.omega.push(r.omega);
+        o.sign_a.push(r.sign_a);
+        o.saturated.push(r.saturated);
+    }
+}
+
 impl Observer<f64> for Recorder {
     fn actuator_state(&mut self, _n: u64, omega: f64, arm: f64) {
         self.state = Some((omega, arm));
@@ -114,26 +147,20 @@ impl Observer<f64> for Recorder {
         if !n.is_multiple_of(self.every) {
             return;
         }
-        let mut r = self.actuator.respond(p.u_cmd);
-        if let Some((omega, arm)) = state {
-            r.omega = omega;
-            r.sign_a = arm;
+        self.push(p.t, p.alpha, p.rate, p.moment, p.u_cmd, p.u, state);
+    }
+
+    fn end(&mut self, e: &EndLanes<f64>) {
+        // A diverged run's last finite state may already be the last point kept.
+        if self.out.t.last() == Some(&e.t) {
+            return;
         }
-        let o = &mut self.out;
-        o.t.push(p.t);
-        o.alpha.push(p.alpha);
-        o.rate.push(p.rate);
-        o.moment.push(p.moment);
-        o.u_cmd.push(p.u_cmd);
-        o.u.push(p.u);
-        o.omega.push(r.omega);
-        o.sign_a.push(r.sign_a);
-        o.saturated.push(r.saturated);
+        self.push(e.t, e.alpha, e.rate, e.moment, e.u_cmd, e.u, e.actuator);
     }
 }
 
 /// Runs one sample on `kernel` and records every `every`-th sample point (every ≥ 1; 0
-/// counts as 1).
+/// counts as 1) and the run's last point.
 ///
 /// The metrics are those of [`Kernel::run`] for the same sample, bit for bit.
 pub fn record(
