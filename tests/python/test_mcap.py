@@ -2,8 +2,10 @@
 
 The sweep runs on a study written here (2 gain sets x 2 wave amplitudes = 4 cells, some of
 whose worst samples capsize). Each cell's worst sample must be in the file as three `json`
-channels with `jsonschema` schemas, starting at that sample's initial state and recorded at
-sample points n = 0, k, 2k, ... < steps_run.
+channels with `jsonschema` schemas, starting at that sample's initial state, recorded at
+sample points n = 0, k, 2k, ... < steps_run and ending with the run's last point (its end,
+or its capsize crossing). Messages are in log-time order, in zstd chunks of their own time
+ranges.
 
 The binary is $ROLLCLI, else target/release/rollcli, else target/debug/rollcli under the
 repository root (or $CARGO_TARGET_DIR). A missing binary fails the tests: it never skips.
@@ -285,13 +287,14 @@ def test_roll_message_count_follows_record_every(sweep: Sweep):
 
 
 def test_times_and_order_are_deterministic(sweep: Sweep):
-    # File order: cells in order, points in time order, roll/actuator/wave at each point.
-    expected = [
-        f"/cell/{c}/{s}"
+    # File order: log time, then cells in order, then roll/actuator/wave at each point.
+    keyed = [
+        (m[0], c, k, f"/cell/{c}/{s}")
         for c in cells_of(sweep)
-        for _ in sweep.channels[f"/cell/{c}/roll"].messages
-        for s in STREAMS
+        for k, s in enumerate(STREAMS)
+        for m in sweep.channels[f"/cell/{c}/{s}"].messages
     ]
+    expected = [topic for *_, topic in sorted(keyed)]
     assert sweep.file_order == expected
     for topic, ch in sweep.channels.items():
         times = [m[0] for m in ch.messages]
@@ -316,3 +319,21 @@ def test_rollstab_metadata_lists_the_runs(sweep: Sweep):
         assert r["points"] == len(sweep.channels[r["topics"]["roll"]].messages)
         assert r["metrics"]["run_time"] == float(md["run_time"])
         assert r["axes"] == {"wave.amplitude": AMPLITUDES[r["cell"] % len(AMPLITUDES)]}
+
+
+def test_chunks_are_zstd_and_cover_disjoint_time_ranges(sweep: Sweep):
+    with (sweep.out / "trajectories.mcap").open("rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[JsonDecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None
+        chunks = sorted(summary.chunk_indexes, key=lambda c: c.message_start_time)
+        assert chunks, "the file has chunks"
+        for c in chunks:
+            assert c.compression == "zstd"
+            assert c.message_index_offsets, "no chunk is empty"
+            assert c.message_start_time <= c.message_end_time
+        for a, b in zip(chunks, chunks[1:]):
+            assert a.message_end_time < b.message_start_time
+        # Reading in log-time order (through the index) gives the file's order.
+        topics = [ch.topic for _, ch, _ in reader.iter_messages(log_time_order=True)]
+    assert topics == sweep.file_order

@@ -13,12 +13,15 @@
 //!   the stabilizer-off run's as `off.{field}`);
 //! - one metadata record `rollstab` whose `runs` entry is a JSON array with, per run, the
 //!   cell, sample, gains, axes, topics, number of points and metrics;
-//! - the messages: runs in the given order, each run's points in time order, and at each
-//!   point its roll, actuator and wave messages. Log and publish times are the simulated
-//!   time in nanoseconds, `round(t × 1e9)`; each message also carries the float `t`.
+//! - the messages in log-time order (ties: runs in the given order, then roll, actuator,
+//!   wave), so that each chunk covers a time range of its own and a reader seeking to a
+//!   time opens one chunk. Log and publish times are the simulated time in nanoseconds,
+//!   `round(t × 1e9)`; each message also carries the float `t`. Each run ends with its
+//!   last point: t = duration, or its capsize crossing.
 //!
-//! The file is uncompressed (the `mcap` crate is built without zstd/lz4) and written
-//! atomically: it exists only once complete.
+//! The metadata record precedes the chunks; the chunks are zstd-compressed, about 1 MiB
+//! uncompressed each, and none is empty. The file is written atomically: it exists only
+//! once complete.
 
 use std::collections::{BTreeMap, HashSet};
 use std::io::{Seek, Write};
@@ -368,15 +371,57 @@ fn runs_metadata(runs: &[RecordedRun<'_>]) -> anyhow::Result<Metadata> {
     })
 }
 
+/// Target uncompressed size of a chunk; a chunk closes at the first new log time past it.
+const CHUNK_BYTES: usize = 1 << 20;
+
+/// The order of the messages: by log time, then run, then stream, so that chunks cover
+/// disjoint time ranges (a reader seeking to a time opens one chunk). Yields (run, point)
+/// with a k-way merge over the runs' points, in O(runs) memory.
+fn in_time_order(runs: &[RecordedRun<'_>]) -> impl Iterator<Item = (usize, usize)> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let mut heap: BinaryHeap<Reverse<(u64, usize, usize)>> = runs
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| !r.trajectory.is_empty())
+        .map(|(k, r)| Reverse((nanos(r.trajectory.t[0]), k, 0)))
+        .collect();
+    std::iter::from_fn(move || {
+        let Reverse((_, k, i)) = heap.pop()?;
+        let tr = runs[k].trajectory;
+        if i + 1 < tr.len() {
+            heap.push(Reverse((nanos(tr.t[i + 1]), k, i + 1)));
+        }
+        Some((k, i))
+    })
+}
+
 /// Writes the whole MCAP file to `w` and finishes it (checking the error that a drop of
 /// the writer would swallow).
+///
+/// The metadata record comes first (outside any chunk), then the chunks: zstd-compressed,
+/// each opened by the schemas and channels it first uses and holding messages of a time
+/// range of its own, never empty.
 fn write_runs<W: Write + Seek>(w: W, runs: &[RecordedRun<'_>]) -> anyhow::Result<()> {
-    let options = WriteOptions::new().compression(None).library(format!(
-        "rollcli/{} ({})",
-        env!("CARGO_PKG_VERSION"),
-        ::mcap::LIBRARY_IDENTIFIER
-    ));
+    let options = WriteOptions::new()
+        .compression(Some(::mcap::Compression::Zstd))
+        // Chunks are closed here, between log times (see CHUNK_BYTES).
+        .chunk_size(None)
+        .library(format!(
+            "rollcli/{} ({})",
+            env!("CARGO_PKG_VERSION"),
+            ::mcap::LIBRARY_IDENTIFIER
+        ));
     let mut writer = Writer::with_options(w, options).context("cannot start the MCAP file")?;
+
+    writer
+        .write_metadata(&runs_metadata(runs)?)
+        .context("cannot write the MCAP metadata")?;
+    if runs.iter().all(|r| r.trajectory.is_empty()) {
+        // No message: no schema or channel either, which would make a chunk of their own.
+        writer.finish().context("cannot finish the MCAP file")?;
+        return Ok(());
+    }
 
     let mut schema_ids = [0u16; 3];
     for (id, stream) in schema_ids.iter_mut().zip(STREAMS) {
@@ -385,11 +430,6 @@ fn write_runs<W: Write + Seek>(w: W, runs: &[RecordedRun<'_>]) -> anyhow::Result
             .add_schema(stream.schema_name(), "jsonschema", &data)
             .context("cannot add an MCAP schema")?;
     }
-
-    writer
-        .write_metadata(&runs_metadata(runs)?)
-        .context("cannot write the MCAP metadata")?;
-
     let mut channels = Vec::with_capacity(runs.len());
     for run in runs {
         let md = channel_metadata(run)?;
@@ -402,24 +442,30 @@ fn write_runs<W: Write + Seek>(w: W, runs: &[RecordedRun<'_>]) -> anyhow::Result
         channels.push(ids);
     }
 
-    for (run, ids) in runs.iter().zip(&channels) {
+    let mut in_chunk = 0usize;
+    let mut last_time = None;
+    for (k, i) in in_time_order(runs) {
+        let (run, ids) = (&runs[k], &channels[k]);
         let tr = run.trajectory;
-        for i in 0..tr.len() {
-            let time = nanos(tr.t[i]);
-            for (&channel_id, stream) in ids.iter().zip(STREAMS) {
-                let header = MessageHeader {
-                    channel_id,
-                    // The point's index within the run (wraps past 2³² points).
-                    sequence: i as u32,
-                    log_time: time,
-                    publish_time: time,
-                };
-                writer
-                    .write_to_known_channel(&header, &message(stream, tr, i)?)
-                    .with_context(|| {
-                        format!("cannot write an MCAP message of cell {}", run.cell)
-                    })?;
-            }
+        let time = nanos(tr.t[i]);
+        if in_chunk >= CHUNK_BYTES && last_time.is_some_and(|t| t < time) {
+            writer.flush().context("cannot write an MCAP chunk")?;
+            in_chunk = 0;
+        }
+        last_time = Some(time);
+        for (&channel_id, stream) in ids.iter().zip(STREAMS) {
+            let header = MessageHeader {
+                channel_id,
+                // The point's index within the run (wraps past 2³² points).
+                sequence: i as u32,
+                log_time: time,
+                publish_time: time,
+            };
+            let data = message(stream, tr, i)?;
+            in_chunk += data.len() + 31;
+            writer
+                .write_to_known_channel(&header, &data)
+                .with_context(|| format!("cannot write an MCAP message of cell {}", run.cell))?;
         }
     }
 
@@ -585,12 +631,18 @@ mod tests {
                 raw_fields(&msg.data),
             ));
         }
-        let mut expected_order = Vec::new();
-        for o in &owned {
+        // Log-time order; at equal times runs in order, then roll, actuator, wave.
+        let mut points = Vec::new();
+        for (k, o) in owned.iter().enumerate() {
             for i in 0..o.trajectory.len() {
-                for s in ["roll", "actuator", "wave"] {
-                    expected_order.push((format!("/cell/{}/{s}", o.cell), i as u32));
-                }
+                points.push(((o.trajectory.t[i] * 1e9).round() as u64, k, i));
+            }
+        }
+        points.sort_unstable();
+        let mut expected_order = Vec::new();
+        for &(_, k, i) in &points {
+            for s in ["roll", "actuator", "wave"] {
+                expected_order.push((format!("/cell/{}/{s}", owned[k].cell), i as u32));
             }
         }
         assert_eq!(order, expected_order);
@@ -717,6 +769,83 @@ mod tests {
     }
 
     #[test]
+    fn chunks_are_zstd_never_empty_and_cover_disjoint_times() -> anyhow::Result<()> {
+        // Two runs recorded at every step (about 3 MB of messages: several chunks).
+        let sim = SimSettings::new(1e-3, 5.0);
+        let runs_owned: Vec<Owned> = [(1.0, 15.0), (0.5, 10.0)]
+            .into_iter()
+            .enumerate()
+            .map(|(k, (beta, omega))| {
+                let p = SampleParams::paper_case(beta, omega, 1.0);
+                let (metrics, trajectory) = rollcore::record(Kernel::Paper, &sim, &p, 1);
+                Owned {
+                    cell: k as u64,
+                    sample: 0,
+                    gains: "paper",
+                    axes: vec![],
+                    metrics,
+                    trajectory,
+                }
+            })
+            .collect();
+        let runs: Vec<RecordedRun<'_>> = runs_owned.iter().map(Owned::run).collect();
+        let dir = tempfile::tempdir()?;
+        let path = dir.path().join("t.mcap");
+        write_mcap(&path, &runs)?;
+        let buf = std::fs::read(&path)?;
+        let summary = ::mcap::Summary::read(&buf)?.expect("a summary section");
+        let mut chunks = summary.chunk_indexes.clone();
+        assert!(chunks.len() >= 2, "{} chunks", chunks.len());
+        chunks.sort_by_key(|c| c.message_start_time);
+        let mut total = 0;
+        for (k, c) in chunks.iter().enumerate() {
+            assert_eq!(c.compression, "zstd");
+            assert!(c.compressed_size < c.uncompressed_size);
+            // The indexed reader's view of the chunk: its message indexes, then messages.
+            let indexes = summary.read_message_indexes(&buf, c)?;
+            let n: usize = indexes.values().map(Vec::len).sum();
+            assert!(n > 0, "chunk {k} is empty");
+            let mut times = Vec::new();
+            for m in summary.stream_chunk(&buf, c)? {
+                times.push(m?.log_time);
+            }
+            assert_eq!(times.len(), n);
+            assert!(
+                times.windows(2).all(|w| w[0] <= w[1]),
+                "chunk {k} out of order"
+            );
+            assert_eq!(
+                (times[0], times[n - 1]),
+                (c.message_start_time, c.message_end_time)
+            );
+            if let Some(next) = chunks.get(k + 1) {
+                assert!(
+                    c.message_end_time < next.message_start_time,
+                    "chunks {k}, {} overlap",
+                    k + 1
+                );
+            }
+            total += n;
+        }
+        let points: usize = runs_owned.iter().map(|o| o.trajectory.len()).sum();
+        assert_eq!(total, 3 * points);
+        // The sans-io indexed reader, in log-time order, reads every message.
+        let mut reader = ::mcap::sans_io::IndexedReader::new(&summary)?;
+        let mut read = 0;
+        while let Some(event) = reader.next_event() {
+            match event? {
+                ::mcap::sans_io::IndexedReadEvent::ReadChunkRequest { offset, length } => {
+                    let at = offset as usize;
+                    reader.insert_chunk_record_data(offset, &buf[at..at + length])?;
+                }
+                ::mcap::sans_io::IndexedReadEvent::Message { .. } => read += 1,
+            }
+        }
+        assert_eq!(read, 3 * points);
+        Ok(())
+    }
+
+    #[test]
     fn no_runs_give_a_valid_empty_file() -> anyhow::Result<()> {
         let dir = tempfile::tempdir()?;
         let path = dir.path().join("empty.mcap");
@@ -724,6 +853,10 @@ mod tests {
         let buf = std::fs::read(&path)?;
         assert_eq!(MessageStream::new(&buf)?.count(), 0);
         let summary = ::mcap::Summary::read(&buf)?.expect("a summary section");
+        assert!(
+            summary.chunk_indexes.is_empty(),
+            "no chunk without a message"
+        );
         let record = ::mcap::read::metadata(&buf, &summary.metadata_indexes[0])?;
         assert_eq!(record.metadata["runs"], "[]");
         Ok(())
