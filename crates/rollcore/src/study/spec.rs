@@ -36,6 +36,12 @@ pub enum Param {
 
 impl Param {
     /// The grid values of an axis (None for fixed values and distributions).
+    ///
+    /// A range's values are the f64s nearest the exact values from + i (to − from) /
+    /// (steps − 1) of the decimals `from` and `to` as written (their shortest round-trip
+    /// forms): `{ from = 0.6, to = 1.2, steps = 7 }` gives exactly 0.6, 0.7, ..., 1.2, as
+    /// if each had been typed. Bounds too long for exact integer arithmetic fall back to
+    /// the floating-point formula.
     pub fn axis_values(&self) -> Option<Vec<f64>> {
         match *self {
             Param::List(ref v) => Some(v.clone()),
@@ -48,7 +54,9 @@ impl Param {
                             // Exactly `to`: the formula can overshoot it by an ulp.
                             to
                         } else {
-                            from + (to - from) * (i as f64 / (steps - 1) as f64)
+                            decimal_point(from, to, i, steps - 1).unwrap_or_else(|| {
+                                from + (to - from) * (i as f64 / (steps - 1) as f64)
+                            })
                         }
                     })
                     .collect(),
@@ -71,6 +79,68 @@ impl Param {
             }
         }
     }
+}
+
+/// `x` as an integer mantissa m and a number of decimals k, x = m / 10^k, from its
+/// shortest round-trip decimal form; None when that does not fit.
+fn decimal_parts(x: f64) -> Option<(i128, u32)> {
+    if !x.is_finite() {
+        return None;
+    }
+    let text = format!("{x}");
+    let (negative, digits) = match text.strip_prefix('-') {
+        Some(rest) => (true, rest),
+        None => (false, text.as_str()),
+    };
+    let (int, frac) = digits.split_once('.').unwrap_or((digits, ""));
+    if int.len() + frac.len() > 36 {
+        return None;
+    }
+    let m: i128 = format!("{int}{frac}").parse().ok()?;
+    Some((if negative { -m } else { m }, frac.len() as u32))
+}
+
+/// The f64 nearest from + i (to − from) / d for the decimals of `from` and `to`, computed
+/// exactly in integers: the rational (A d + i (B − A)) / (d 10^K) written out to 40
+/// significant digits (exact when it is a finite decimal) and parsed, which rounds
+/// correctly. None when the integers would overflow.
+fn decimal_point(from: f64, to: f64, i: u64, d: u64) -> Option<f64> {
+    let (a, ka) = decimal_parts(from)?;
+    let (b, kb) = decimal_parts(to)?;
+    let k = ka.max(kb);
+    let scale = |m: i128, km: u32| m.checked_mul(10i128.checked_pow(k - km)?);
+    let (a, b) = (scale(a, ka)?, scale(b, kb)?);
+    let (i, d) = (i128::from(i), i128::from(d));
+    let num = a
+        .checked_mul(d)?
+        .checked_add(i.checked_mul(b.checked_sub(a)?)?)?;
+    let den = d.checked_mul(10i128.checked_pow(k)?)?;
+    // Long division of |num| by den: the integer part, then decimals.
+    let mut text = String::new();
+    if num < 0 {
+        text.push('-');
+    }
+    let n = num.unsigned_abs();
+    let den = den.unsigned_abs();
+    text.push_str(&(n / den).to_string());
+    text.push('.');
+    let mut r = n % den;
+    let mut significant = text.trim_start_matches(['-', '0', '.']).len();
+    while r != 0 && significant < 40 {
+        r = r.checked_mul(10)?;
+        let digit = r / den;
+        r %= den;
+        text.push(char::from(b'0' + digit as u8));
+        if significant > 0 || digit != 0 {
+            significant += 1;
+        }
+    }
+    if r != 0 {
+        // Not a finite decimal: a last digit that is not 0 keeps an exact tie from
+        // rounding the wrong way.
+        text.push('1');
+    }
+    text.parse().ok()
 }
 
 impl fmt::Display for Param {
@@ -536,4 +606,57 @@ pub struct StudySpec {
     /// Outputs to write.
     #[serde(default)]
     pub output: OutputSpec,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn range(from: f64, to: f64, steps: u64) -> Vec<f64> {
+        Param::Range { from, to, steps }
+            .axis_values()
+            .expect("an axis")
+    }
+
+    #[test]
+    fn a_range_of_decimals_gives_the_decimals_as_typed() {
+        // Each value must be the f64 that the decimal literal parses to, bit for bit.
+        let typed = |v: &[&str]| {
+            v.iter()
+                .map(|s| s.parse::<f64>().unwrap())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            range(0.6, 1.2, 7),
+            typed(&["0.6", "0.7", "0.8", "0.9", "1.0", "1.1", "1.2"])
+        );
+        assert_eq!(
+            range(0.0, 1.0, 11),
+            typed(&[
+                "0", "0.1", "0.2", "0.3", "0.4", "0.5", "0.6", "0.7", "0.8", "0.9", "1"
+            ])
+        );
+        assert_eq!(range(-0.3, 0.3, 3), typed(&["-0.3", "0", "0.3"]));
+        assert_eq!(range(0.05, 0.2, 4), typed(&["0.05", "0.1", "0.15", "0.2"]));
+        assert_eq!(
+            range(10.0, 20.0, 5),
+            typed(&["10", "12.5", "15", "17.5", "20"])
+        );
+        assert_eq!(range(1e-3, 3e-3, 3), typed(&["0.001", "0.002", "0.003"]));
+        // The floating-point formula misses some of them (the reason for the integers).
+        let formula: Vec<f64> = (0..7).map(|i| 0.6 + 0.6 * (i as f64 / 6.0)).collect();
+        assert_ne!(formula, range(0.6, 1.2, 7));
+    }
+
+    #[test]
+    fn a_range_that_is_no_finite_decimal_gives_the_nearest_f64() {
+        // 1/3 and 2/3: the nearest f64s are the correctly rounded quotients.
+        assert_eq!(range(0.0, 1.0, 4), [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0]);
+        assert_eq!(range(0.0, 2.0, 8)[1], 2.0 / 7.0);
+        // Ends too long for the integers fall back to the formula, still ending at `to`.
+        let v = range(1e-300, 1e300, 3);
+        assert_eq!((v[0], v[2]), (1e-300, 1e300));
+        assert!(v[1].is_finite() && v[1] > 0.0);
+        assert_eq!(range(0.5, 2.5, 1), [0.5]);
+    }
 }
