@@ -103,15 +103,15 @@ fn summary_statistics_are_recomputed_exactly_from_samples_csv() {
         assert_eq!(f(&s[sc("settled_fraction")]), Some(settle.len() as f64 / n));
         let mean = settle.iter().fold((0.0, 0.0), |(a, k), x| (a + x, k + 1.0));
         assert_eq!(
-            f(&s[sc("settling_mean")]),
+            f(&s[sc("settling_time_mean")]),
             (mean.1 > 0.0).then(|| mean.0 / mean.1)
         );
         settle.sort_by(f64::total_cmp);
         for (col, q) in [
-            ("settling_p50", 0.5),
-            ("settling_p90", 0.9),
-            ("settling_p99", 0.99),
-            ("settling_max", 1.0),
+            ("settling_time_p50", 0.5),
+            ("settling_time_p90", 0.9),
+            ("settling_time_p99", 0.99),
+            ("settling_time_max", 1.0),
         ] {
             assert_eq!(f(&s[sc(col)]), q7(&settle, q), "{col}");
         }

@@ -85,7 +85,7 @@ fn report_is_well_formed_self_contained_and_names_every_cell() {
         ids,
         [
             "capsize-probability-map",
-            "settling-p90-map",
+            "settling-time-p90-map",
             "settling-distribution",
             "saturation",
             "worst-samples"
@@ -373,7 +373,7 @@ fn a_one_axis_study_gets_a_note_and_curves_instead_of_maps() {
         figure_ids(&doc),
         [
             "capsize-probability-curve",
-            "settling-p90-curve",
+            "settling-time-p90-curve",
             "settling-distribution",
             "saturation"
         ]

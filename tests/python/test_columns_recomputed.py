@@ -191,12 +191,12 @@ k2 = 3.0
 STUDIES = {"main": MAIN, "compare_off": COMPARE_OFF, "basin": BASIN, "identical": IDENTICAL}
 
 QUANTILES = {
-    "settling_p50": ("settling_time", 0.5),
-    "settling_p90": ("settling_time", 0.9),
-    "settling_p99": ("settling_time", 0.99),
+    "settling_time_p50": ("settling_time", 0.5),
+    "settling_time_p90": ("settling_time", 0.9),
+    "settling_time_p99": ("settling_time", 0.99),
     "saturated_fraction_p90": ("saturated_fraction", 0.9),
     "peak_omega_p99": ("peak_omega", 0.99),
-    "peak_alpha_p99": ("peak_abs_alpha", 0.99),
+    "peak_abs_alpha_p99": ("peak_abs_alpha", 0.99),
 }
 OTHER_METHODS = ["inverted_cdf", "averaged_inverted_cdf", "closest_observation",
                  "interpolated_inverted_cdf", "hazen", "weibull", "median_unbiased",
@@ -300,8 +300,8 @@ def expected_row(group: pd.DataFrame, compare_off: bool, basin: bool) -> dict:
         "capsize_ci_high": hi,
         "diverged": d,
         "settled_fraction": len(settled) / n,
-        "settling_mean": in_order_mean(settled),
-        "settling_max": float(settled.max()) if len(settled) else math.nan,
+        "settling_time_mean": in_order_mean(settled),
+        "settling_time_max": float(settled.max()) if len(settled) else math.nan,
         "saturated_fraction_mean": in_order_mean(group["saturated_fraction"]),
         "saturated_fraction_max": float(group["saturated_fraction"].max()),
         "saturation_episodes_mean": in_order_mean(group["saturation_episodes"]),
@@ -322,8 +322,8 @@ def expected_row(group: pd.DataFrame, compare_off: bool, basin: bool) -> dict:
         e |= {
             "capsized_off": k_off,
             "capsize_probability_off": k_off / n,
-            "capsize_off_ci_low": lo_off,
-            "capsize_off_ci_high": hi_off,
+            "capsize_ci_low_off": lo_off,
+            "capsize_ci_high_off": hi_off,
             "diverged_off": d_off,
             "rms_alpha_off_mean": in_order_mean(group["rms_alpha_off"]),
             "roll_reduction": math.sqrt(on_sq / off_sq) if len(both) and off_sq > 0 else math.nan,
@@ -335,7 +335,7 @@ def expected_row(group: pd.DataFrame, compare_off: bool, basin: bool) -> dict:
     return e
 
 
-APPROX = {"capsize_ci_low", "capsize_ci_high", "capsize_off_ci_low", "capsize_off_ci_high"}
+APPROX = {"capsize_ci_low", "capsize_ci_high", "capsize_ci_low_off", "capsize_ci_high_off"}
 
 
 @pytest.mark.parametrize("name", sorted(STUDIES))

@@ -29,7 +29,7 @@ def test_summary_and_samples_have_numeric_and_boolean_dtypes(tmp_path: Path) -> 
     summary = pd.read_csv(out / "summary.csv")
     samples = pd.read_csv(out / "samples.csv")
     assert len(summary) == 27 and len(samples) == 27 * 8
-    for col in ["plant.beta", "wave.amplitude", "wave.omega", "capsize_probability", "settling_p90", "peak_omega_max"]:
+    for col in ["plant.beta", "wave.amplitude", "wave.omega", "capsize_probability", "settling_time_p90", "peak_omega_max"]:
         assert summary[col].dtype == np.float64, col
     for col in ["cell", "n", "capsized", "worst_sample"]:
         assert summary[col].dtype == np.int64, col
@@ -46,7 +46,7 @@ def test_undefined_statistics_are_nan(tmp_path: Path) -> None:
     out = run_sweep(tmp_path, "--set", "sim.duration=0.5")
     summary = pd.read_csv(out / "summary.csv")
     samples = pd.read_csv(out / "samples.csv")
-    assert summary["settling_p50"].isna().all() and summary["settling_max"].isna().all()
+    assert summary["settling_time_p50"].isna().all() and summary["settling_time_max"].isna().all()
     assert samples["settling_time"].isna().all() and samples["capsize_time"].isna().all()
     assert (summary["settled_fraction"] == 0.0).all()
 
@@ -63,4 +63,4 @@ def test_summary_round_trips_the_exact_floats_of_samples(tmp_path: Path) -> None
             total += v
         assert summary.loc[cell, "control_effort_mean"] == total / len(values)
         assert summary.loc[cell, "peak_omega_max"] == group["peak_omega"].max()
-        assert summary.loc[cell, "settling_p90"] == np.quantile(group["settling_time"], 0.9)
+        assert summary.loc[cell, "settling_time_p90"] == np.quantile(group["settling_time"], 0.9)

@@ -57,9 +57,9 @@ def test_grid_is_the_mean_over_the_other_axes(result: rollpy.SweepResult) -> Non
 
 def test_fix_slices_and_wrong_values_name_the_axis_values(result: rollpy.SweepResult) -> None:
     s = result.summary_frame()
-    _, _, z = result.plot.grid("settling_p90", gains="stiff", fix={"actuator.omega_max": 50})
+    _, _, z = result.plot.grid("settling_time_p90", gains="stiff", fix={"actuator.omega_max": 50})
     cells = s[(s.gains == "stiff") & (s["actuator.omega_max"] == 50.0)]
-    expected = cells.pivot(index="wave.amplitude", columns="wave.omega", values="settling_p90")
+    expected = cells.pivot(index="wave.amplitude", columns="wave.omega", values="settling_time_p90")
     np.testing.assert_array_equal(z, expected.to_numpy())
     with pytest.raises(ValueError, match=r"not a value of the axis \(its values: 20, 50\)"):
         result.plot.grid(fix={"actuator.omega_max": 30})

@@ -148,7 +148,7 @@ def test_summary_and_samples_equal_the_cli_csv_files(result: rollpy.SweepResult,
         assert_same_column(str(name), result.samples[str(name)], csv)
     # The study exercises what it should: capsizes, unsettled cells (NaN statistics).
     assert result.summary["capsized"].sum() > 0
-    assert np.isnan(result.summary["settling_p50"]).any()
+    assert np.isnan(result.summary["settling_time_p50"]).any()
     assert (result.summary["settled_fraction"] > 0).any()
 
 

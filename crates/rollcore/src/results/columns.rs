@@ -4,6 +4,12 @@
 //! when it is present and how it is computed. `summary.csv`, `samples.csv`, rollpy's
 //! arrays and the column dictionary ([`dictionary`]) all come from them, so their
 //! numbers and names agree exactly.
+//!
+//! One name for one quantity: a cell statistic of a sample metric is the metric's name
+//! and the statistic (`peak_abs_alpha` → `peak_abs_alpha_p99`, `settling_time` →
+//! `settling_time_p90`), and a quantity with the stabilizer off is its name and `_off`
+//! (`capsize_ci_low` → `capsize_ci_low_off`, `rms_alpha` → `rms_alpha_off`, whose mean is
+//! `rms_alpha_off_mean`).
 
 use crate::kernel::SampleMetrics;
 use crate::results::CellResult;
@@ -173,19 +179,19 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
     "settled_fraction", Float, "", "settled fraction", Always,
         |r| Value::Float(r.summary.settled_fraction),
         "Fraction of the samples that settled.";
-    "settling_mean", Float, "1/ω0", "settling time, mean", Always,
+    "settling_time_mean", Float, "1/ω0", "settling time, mean", Always,
         |r| r.summary.settling_mean.into(),
         "Mean settling time over the settled samples (empty if none settled).";
-    "settling_p50", Float, "1/ω0", "settling time, median", Always,
+    "settling_time_p50", Float, "1/ω0", "settling time, median", Always,
         |r| r.summary.settling_p50.into(),
         "Median settling time over the settled samples (linear interpolation, type 7).";
-    "settling_p90", Float, "1/ω0", "p90 settling time", Always,
+    "settling_time_p90", Float, "1/ω0", "p90 settling time", Always,
         |r| r.summary.settling_p90.into(),
         "90th percentile of the settling time over the settled samples.";
-    "settling_p99", Float, "1/ω0", "p99 settling time", Always,
+    "settling_time_p99", Float, "1/ω0", "p99 settling time", Always,
         |r| r.summary.settling_p99.into(),
         "99th percentile of the settling time over the settled samples.";
-    "settling_max", Float, "1/ω0", "settling time, max", Always,
+    "settling_time_max", Float, "1/ω0", "settling time, max", Always,
         |r| r.summary.settling_max.into(),
         "Longest settling time over the settled samples.";
     "saturated_fraction_mean", Float, "", "saturated-time fraction, mean", Always,
@@ -206,7 +212,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
     "peak_omega_max", Float, "rad/s", "peak rotor speed, max", Always,
         |r| Value::Float(r.summary.peak_omega_max),
         "Largest peak rotor speed.";
-    "peak_alpha_p99", Float, "φv", "peak |α|, p99", Always,
+    "peak_abs_alpha_p99", Float, "φv", "peak |α|, p99", Always,
         |r| Value::Float(r.summary.peak_alpha_p99),
         "99th percentile of the samples' peak |α|.";
     "rms_alpha_mean", Float, "φv", "RMS α, mean", Always,
@@ -224,10 +230,10 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
     "capsize_probability_off", Float, "", "capsize probability, stabilizer off", CompareOff,
         |r| r.summary.off.as_ref().map_or(Value::Missing, |o| Value::Float(o.capsize_probability)),
         "capsized_off / n.";
-    "capsize_off_ci_low", Float, "", "capsize probability off, 95 % low", CompareOff,
+    "capsize_ci_low_off", Float, "", "capsize probability off, 95 % low", CompareOff,
         |r| r.summary.off.as_ref().map_or(Value::Missing, |o| Value::Float(o.capsize_ci_low)),
         "Lower end of its Wilson 95 % interval.";
-    "capsize_off_ci_high", Float, "", "capsize probability off, 95 % high", CompareOff,
+    "capsize_ci_high_off", Float, "", "capsize probability off, 95 % high", CompareOff,
         |r| r.summary.off.as_ref().map_or(Value::Missing, |o| Value::Float(o.capsize_ci_high)),
         "Upper end of its Wilson 95 % interval.";
     "diverged_off", Int, "", "diverged samples, stabilizer off", CompareOff,
@@ -553,6 +559,35 @@ mod tests {
         assert_eq!(names("summary"), header(&sc));
         assert_eq!(names("samples"), header(&pc));
         assert!(dict.iter().all(|c| !c.meaning.is_empty()));
+    }
+
+    #[test]
+    fn one_quantity_has_one_name_across_the_tables() {
+        let metrics: Vec<&str> = SAMPLE_METRICS.iter().map(|c| c.name).collect();
+        let stats: Vec<&str> = SUMMARY_STATS.iter().map(|c| c.name).collect();
+        for name in &stats {
+            for suffix in ["_mean", "_p50", "_p90", "_p99", "_max"] {
+                if let Some(base) = name.strip_suffix(suffix) {
+                    assert!(
+                        metrics.contains(&base),
+                        "summary column {name} is a statistic of `{base}`, which is no sample metric"
+                    );
+                }
+            }
+        }
+        for table in [&stats, &metrics] {
+            for name in table.iter().filter(|n| n.contains("_off")) {
+                let base = name.strip_suffix("_off").or_else(|| {
+                    // A statistic of an off quantity: `rms_alpha_off_mean`.
+                    let (quantity, _) = name.rsplit_once('_')?;
+                    quantity.strip_suffix("_off")
+                });
+                let base =
+                    base.unwrap_or_else(|| panic!("{name}: `_off` ends the quantity's name"));
+                let known = table.contains(&base) || metrics.contains(&base);
+                assert!(known, "{name}: no column `{base}` with the stabilizer on");
+            }
+        }
     }
 
     #[test]

@@ -50,15 +50,15 @@ LABELS: dict[str, Tuple[str, str]] = {
     "capsize_probability": ("capsize probability", ""),
     "capsize_probability_off": ("capsize probability, stabilizer off", ""),
     "settled_fraction": ("settled fraction", ""),
-    "settling_mean": ("settling time, mean", "1/ω0"),
-    "settling_p50": ("settling time, median", "1/ω0"),
-    "settling_p90": ("p90 settling time", "1/ω0"),
-    "settling_p99": ("p99 settling time", "1/ω0"),
+    "settling_time_mean": ("settling time, mean", "1/ω0"),
+    "settling_time_p50": ("settling time, median", "1/ω0"),
+    "settling_time_p90": ("p90 settling time", "1/ω0"),
+    "settling_time_p99": ("p99 settling time", "1/ω0"),
     "settling_time": ("settling time", "1/ω0"),
     "saturated_fraction_mean": ("saturated-time fraction, mean", ""),
     "saturated_fraction_p90": ("saturated-time fraction, p90", ""),
     "peak_omega_p99": ("peak rotor speed, p99", "rad/s"),
-    "peak_alpha_p99": ("peak |α|, p99", "φv"),
+    "peak_abs_alpha_p99": ("peak |α|, p99", "φv"),
     "rms_alpha_mean": ("RMS α, mean", "φv"),
     "roll_reduction": ("roll reduction", ""),
     "safe_basin_fraction": ("safe-basin fraction", ""),
@@ -308,7 +308,7 @@ class SweepPlots:
                 t = np.asarray(samples["settling_time"], dtype=np.float64)[keep]
                 what = "samples"
             else:
-                t = self._column("settling_p90")[mask & (self._gains == name)]
+                t = self._column("settling_time_p90")[mask & (self._gains == name)]
                 what = "cells"
             n = len(t)
             times = np.sort(t[~np.isnan(t)])

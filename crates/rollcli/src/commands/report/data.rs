@@ -407,7 +407,7 @@ mod tests {
         write(
             dir.path(),
             "summary.csv",
-            "cell,gains,wave.omega,controller.delay,n,capsize_probability,settling_p90,roll_reduction\n\
+            "cell,gains,wave.omega,controller.delay,n,capsize_probability,settling_time_p90,roll_reduction\n\
              0,a,0.7000000000000001,0.5,4,0.25,,0.5\n\
              1,a,0.6,0.5,4,0.0,3.5,0.6\n\
              2,b,0.7000000000000001,0.5,4,1.0,,0.1\n",
@@ -421,7 +421,10 @@ mod tests {
         assert_eq!(s.axis_index[0], [1, 0, 1]);
         assert_eq!(s.axes[0].find(0.7), Some(1));
         assert_eq!(s.axes[0].find(0.65), None);
-        assert_eq!(s.column("settling_p90"), Some(&[None, Some(3.5), None][..]));
+        assert_eq!(
+            s.column("settling_time_p90"),
+            Some(&[None, Some(3.5), None][..])
+        );
         assert!(s.column("roll_reduction").is_some());
         assert!(s.column("gains").is_none());
         Ok(())

@@ -209,7 +209,7 @@ fn build(sweep: &SweepDir, sel: &Selection, worst: usize) -> Report {
     // The maps (or, with a single varying axis, curves) of the main and the extra metrics.
     let mut metrics = vec![
         ("capsize_probability", Palette::Risk),
-        ("settling_p90", Palette::Viridis),
+        ("settling_time_p90", Palette::Viridis),
     ];
     metrics.extend(
         OPTIONAL_METRICS
@@ -460,7 +460,7 @@ fn settling(sweep: &SweepDir, sel: &Selection, notes: &mut Vec<String>) -> Figur
             "For each gain set, the fraction of its samples (in the selected cells) that have settled by time t; a sample that never settles keeps its curve below 1. Higher and further left is better: that gain set settles more often and faster.".to_owned(),
         ),
         None => {
-            let p90 = s.column("settling_p90");
+            let p90 = s.column("settling_time_p90");
             (
                 (0..s.gain_sets.len())
                     .map(|g| {

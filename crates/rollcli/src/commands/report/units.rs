@@ -53,13 +53,13 @@ mod tests {
     fn known_keys_carry_units_and_unknown_keys_show_themselves() {
         assert_eq!(title("actuator.omega_max"), "motor top speed ω_max (rad/s)");
         assert_eq!(title("capsize_probability"), "capsize probability");
-        assert_eq!(title("settling_p90"), "p90 settling time (1/ω0)");
+        assert_eq!(title("settling_time_p90"), "p90 settling time (1/ω0)");
         assert_eq!(
             title("actuator.rate_limit"),
             "rotor acceleration limit (rad/s²)"
         );
         assert_eq!(title("colour"), "colour");
         assert!(is_fraction("capsize_probability_off"));
-        assert!(!is_fraction("settling_p90"));
+        assert!(!is_fraction("settling_time_p90"));
     }
 }
