@@ -25,3 +25,13 @@ fn the_readme_parameter_table_is_the_table_of_parameters() {
          put this between its markers:\n{expected}"
     );
 }
+
+#[test]
+fn the_readme_column_dictionary_is_the_column_table() {
+    let expected = rollcore::columns::markdown_table();
+    assert!(
+        readme_section("columns") == expected,
+        "README.md's column dictionary differs from crates/rollcore/src/results/columns.rs; \
+         put this between its markers:\n{expected}"
+    );
+}

@@ -119,6 +119,10 @@ pub fn run(a: &MergeArgs) -> Result<(), Failure> {
             concat_tables(&dirs, table, &out.join(table))?;
         }
     }
+    if first.outputs.iter().any(|o| o == "columns.json") {
+        let samples = first.outputs.iter().any(|o| o == "samples.csv");
+        crate::output::parquet::write_typed(&study, out, samples)?;
+    }
     let totals = read_totals(&out.join("summary.csv"))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .build()

@@ -285,6 +285,12 @@ fn finish(plan: &Plan, pool: &rayon::ThreadPool, computed: Computed) -> Result<(
         rename(&partial.join("samples.csv"), &out.join("samples.csv"))?;
         outputs.push("samples.csv".into());
     }
+    // The same tables typed (Parquet) and the column dictionary.
+    outputs.extend(crate::output::parquet::write_typed(
+        study,
+        out,
+        plan.want_samples,
+    )?);
     let totals = read_totals(&out.join("summary.csv"))?;
     if plan.want_mcap {
         write_worst(study, &out.join("trajectories.mcap"), &totals.worst, pool)?;

@@ -4,6 +4,7 @@
 pub mod csv;
 pub mod json;
 pub mod mcap;
+pub mod parquet;
 
 use std::fs::File;
 use std::io::{BufWriter, Write};

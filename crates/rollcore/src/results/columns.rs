@@ -476,6 +476,78 @@ pub fn dictionary(study: &Study) -> Vec<ColumnInfo> {
     out
 }
 
+/// The column dictionary in general, as a Markdown table (the README's): the coordinate
+/// columns, then every statistic of the summary and metric of the samples, with its
+/// type, unit, meaning and the studies that have it.
+pub fn markdown_table() -> String {
+    let esc = |s: &str| s.replace('|', "\\|");
+    let mut out =
+        String::from("| table | column | type | unit | meaning |\n|---|---|---|---|---|\n");
+    let mut row = |table: &str, name: &str, kind: &str, unit: &str, meaning: String| {
+        let unit = if unit.is_empty() {
+            String::new()
+        } else {
+            esc(unit)
+        };
+        out.push_str(&format!(
+            "| {table} | `{name}` | {kind} | {unit} | {} |\n",
+            esc(&meaning)
+        ));
+    };
+    row("both", "cell", "int", "", "Cell index.".into());
+    row(
+        "samples",
+        "sample",
+        "int",
+        "",
+        "Sample index within the cell.".into(),
+    );
+    row(
+        "both",
+        "gains",
+        "text",
+        "",
+        "Name of the cell's gain set.".into(),
+    );
+    row(
+        "both",
+        "*axis key*",
+        "float",
+        "the parameter's",
+        "One column per grid axis, named by its key (e.g. `wave.omega`): the cell's value.".into(),
+    );
+    row(
+        "samples",
+        "*drawn key*",
+        "float",
+        "the parameter's",
+        "One column per parameter drawn per sample (and a basin's `initial.alpha`, `initial.rate`): the sample's value.".into(),
+    );
+    let when = |p: Presence| match p.describe() {
+        "" => String::new(),
+        w => format!(" ({w})"),
+    };
+    for c in SUMMARY_STATS {
+        row(
+            "summary",
+            c.name,
+            c.kind.name(),
+            c.unit,
+            format!("{}{}", c.doc, when(c.presence)),
+        );
+    }
+    for c in SAMPLE_METRICS {
+        row(
+            "samples",
+            c.name,
+            c.kind.name(),
+            c.unit,
+            format!("{}{}", c.doc, when(c.presence)),
+        );
+    }
+    out
+}
+
 /// The label and unit of a column or study key, for plots; None when unknown.
 pub fn label_and_unit(name: &str) -> Option<(&'static str, &'static str)> {
     if let Some(p) = params::find(name) {
