@@ -422,3 +422,42 @@ fn every_example_validates_and_sweeps_quickly_with_the_columns_of_its_options() 
         eprintln!("{name}: {} cells in {took:.2?}", rows.len());
     }
 }
+
+#[test]
+fn run_json_holds_every_flag_and_set_that_shaped_the_run() {
+    // The file asks for samples.csv and the MCAP; --set turns both off, --samples turns
+    // samples.csv back on: run.json's resolved study must say what was written.
+    let dir = tempfile::tempdir().expect("tmp");
+    write_config(dir.path(), SMALL);
+    ok(&rollcli(
+        dir.path(),
+        &[
+            "sweep",
+            "study.toml",
+            "-o",
+            "out",
+            "--quiet",
+            "--set",
+            "output.samples=false",
+            "--set",
+            "output.trajectories=false",
+            "--set",
+            "samples=4",
+            "--samples",
+        ],
+    ));
+    let out = dir.path().join("out");
+    assert!(out.join("samples.csv").is_file());
+    assert!(!out.join("trajectories.mcap").exists());
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).expect("run.json"))
+            .expect("JSON");
+    let config = &run["config"];
+    assert_eq!(config["output"]["samples"], true, "{config}");
+    assert_eq!(config["output"]["trajectories"], false, "{config}");
+    assert_eq!(config["samples"], 4);
+    // The resolved study is the run's identity: it rebuilds to the same hash.
+    let spec: rollcore::StudySpec = serde_json::from_value(config.clone()).expect("a study");
+    let study = rollcore::Study::new(spec).expect("valid");
+    assert_eq!(run["config_hash"], study.config_hash());
+}

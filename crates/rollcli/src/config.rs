@@ -51,11 +51,23 @@ pub enum ConfigError {
 
 /// Reads, overrides (`key=value` pairs) and validates a study file.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Study, ConfigError> {
+    load_with(path, overrides, |_| {})
+}
+
+/// [`load`], with `flags` applying the command line's own options to the study (e.g.
+/// `--samples` sets `output.samples`) before it is validated, so that the resolved study
+/// says everything that shaped the run.
+pub fn load_with(
+    path: &Path,
+    overrides: &[String],
+    flags: impl FnOnce(&mut StudySpec),
+) -> Result<Study, ConfigError> {
     let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
         path: path.into(),
         cause,
     })?;
-    let spec = parse(&text, path, overrides)?;
+    let mut spec = parse(&text, path, overrides)?;
+    flags(&mut spec);
     let with = if overrides.is_empty() {
         String::new()
     } else {

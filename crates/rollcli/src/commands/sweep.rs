@@ -62,13 +62,17 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
 /// Loads and checks the study, the output directory and any checkpoint there, before
 /// any work starts.
 fn plan(a: SweepArgs) -> Result<Plan, Failure> {
-    let study = config::load(&a.study.config, &a.study.set)?;
+    // --samples and --trajectories are output.samples and output.trajectories.
+    let study = config::load_with(&a.study.config, &a.study.set, |spec| {
+        spec.output.samples |= a.samples;
+        spec.output.trajectories |= a.trajectories;
+    })?;
     let out = a
         .output
         .clone()
         .unwrap_or_else(|| default_output(&a.study.config));
-    let want_samples = a.samples || study.spec().output.samples;
-    let want_mcap = a.trajectories || study.spec().output.trajectories;
+    let want_samples = study.spec().output.samples;
+    let want_mcap = study.spec().output.trajectories;
     let shard = a.shard.unwrap_or((0, 1));
     let cells = shard_cells(study.n_cells(), shard.0, shard.1);
     if out.exists() && !out.is_dir() {
