@@ -461,3 +461,63 @@ fn run_json_holds_every_flag_and_set_that_shaped_the_run() {
     let study = rollcore::Study::new(spec).expect("valid");
     assert_eq!(run["config_hash"], study.config_hash());
 }
+
+#[test]
+fn a_what_if_on_a_replay_keeps_the_grid_point_and_draws_and_changes_only_what_is_set() {
+    let dir = tempfile::tempdir().expect("tmp");
+    write_config(dir.path(), SMALL);
+    let simulate = |cell: &str, sample: &str, sets: &[&str]| {
+        let mut args = vec!["simulate", "study.toml", "--cell", cell, "--sample", sample];
+        for s in sets {
+            args.extend(["--set", s]);
+        }
+        rollcli(dir.path(), &args)
+    };
+    let json = |o: &Output| -> serde_json::Value {
+        ok(o);
+        serde_json::from_slice(&o.stdout).expect("json on stdout")
+    };
+    // Cell 1 of SMALL: gains "paper", wave.amplitude 0.3; its sample 5 has drawn β, φ0, α0.
+    let replay = json(&simulate("1", "5", &[]));
+    assert_eq!(replay["gains"], "paper");
+    assert_eq!(replay["grid"]["wave.amplitude"], 0.3);
+    // Setting what the cell already has changes nothing, bit for bit.
+    let same = json(&simulate("1", "5", &["actuator.omega_max=0.08"]));
+    assert_eq!(same["params"], replay["params"]);
+    assert_eq!(same["metrics"], replay["metrics"]);
+    // Setting the grid axis keeps the gain set and the draws.
+    let what_if = json(&simulate("1", "5", &["wave.amplitude=0.1"]));
+    assert_eq!(what_if["gains"], "paper", "{what_if}");
+    assert_eq!(what_if["grid"]["wave.amplitude"], 0.1);
+    assert_eq!(what_if["set"][0], "wave.amplitude=0.1");
+    let (p, q) = (&what_if["params"], &replay["params"]);
+    assert_eq!(p["wave"]["amplitude"], 0.1);
+    assert_eq!(
+        p["estimate"]["amplitude"], 0.1,
+        "the estimate follows the wave"
+    );
+    for (a, b) in [
+        ("plant", "beta"),
+        ("wave", "phase"),
+        ("initial", "alpha"),
+        ("gains", "k1"),
+    ] {
+        assert_eq!(p[a][b], q[a][b], "{a}.{b} kept");
+    }
+    assert_ne!(what_if["metrics"], replay["metrics"]);
+    // What would draw other samples, or make a grid, is refused before any work.
+    for (set, says) in [
+        ("samples=5", "keeps the sample's draws"),
+        ("seed=3", "keeps the sample's draws"),
+        ("wave.omega=[1.0, 2.0]", "single values"),
+        (
+            "plant.beta={ dist = \"uniform\", low = 0.1, high = 0.2 }",
+            "single values",
+        ),
+    ] {
+        let o = simulate("1", "5", &[set]);
+        assert_eq!(o.status.code(), Some(2), "{set}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{set}: {err}");
+    }
+}

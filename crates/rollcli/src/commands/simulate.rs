@@ -11,12 +11,38 @@ use crate::output::mcap::{RecordedRun, cell_axis_values, write_mcap};
 use crate::output::{num, write_atomically};
 
 /// Runs `rollcli simulate`.
+///
+/// With `--set`, a what-if: the replayed sample's grid point and draws, with only what is
+/// set changed ([`rollcore::studyfile::what_if`]); settings that would draw other samples
+/// or make a grid are refused.
 pub fn run(a: SimulateArgs) -> Result<(), Failure> {
-    let study = config::load(&a.study.config, &a.study.set)?;
-    let params = study.sample_at(a.cell, a.sample).map_err(|e| match e {
+    let base = config::load(&a.study.config, &[])?;
+    let index_error = |e: rollcore::IndexError| match e {
         rollcore::IndexError::Sample { .. } => Failure::input(format!("--sample {} {e}", a.sample)),
         _ => Failure::input(format!("--cell {} {e}", a.cell)),
-    })?;
+    };
+    base.sample_at(a.cell, a.sample).map_err(index_error)?;
+    let (study, cell, params, point) = if a.study.set.is_empty() {
+        let params = base.sample_at(a.cell, a.sample).map_err(index_error)?;
+        let point = cell_axis_values(&base, a.cell);
+        (base, a.cell, params, point)
+    } else {
+        let w = rollcore::studyfile::what_if(&base, a.cell, a.sample, &a.study.set).map_err(
+            |(arg, message)| {
+                let path = a.study.config.display();
+                if arg.is_empty() {
+                    Failure::input(format!(
+                        "{path} with --set {}: {message}",
+                        a.study.set.join(" --set ")
+                    ))
+                } else {
+                    Failure::input(format!("--set {arg}: {message}"))
+                }
+            },
+        )?;
+        (w.study, w.cell, w.params, w.point)
+    };
+    let gains = study.gain_sets()[study.cell(cell).gains].name.clone();
     let every = a.every.unwrap_or(study.spec().output.record_every);
     let (metrics, trajectory) = record(study.kernel(), study.sim(), &params, every);
     if let Some(path) = &a.csv {
@@ -35,18 +61,30 @@ pub fn run(a: SimulateArgs) -> Result<(), Failure> {
         })?;
     }
     if let Some(path) = &a.mcap {
-        let axis_values = cell_axis_values(&study, a.cell);
         let run = RecordedRun {
             cell: a.cell,
             sample: a.sample,
-            gains: &study.gain_sets()[study.cell(a.cell).gains].name,
-            axis_values: &axis_values,
+            gains: &gains,
+            axis_values: &point,
             metrics: &metrics,
             trajectory: &trajectory,
         };
         write_mcap(path, &[run])?;
     }
-    let report = serde_json::json!({ "cell": a.cell, "sample": a.sample, "params": params, "metrics": metrics });
+    // The grid point that ran: the cell's gain set and axis values (with a what-if's).
+    let grid: serde_json::Map<String, serde_json::Value> = point
+        .iter()
+        .map(|&(k, v)| (k.to_owned(), v.into()))
+        .collect();
+    let report = serde_json::json!({
+        "cell": a.cell,
+        "sample": a.sample,
+        "gains": gains,
+        "grid": grid,
+        "set": a.study.set,
+        "params": params,
+        "metrics": metrics,
+    });
     println!(
         "{}",
         serde_json::to_string_pretty(&report).context("cannot format the report")?

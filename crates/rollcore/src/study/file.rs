@@ -79,3 +79,113 @@ fn set_path(node: &mut toml::Value, parts: &[&str], value: toml::Value) -> Resul
     };
     set_path(child, rest, value)
 }
+
+/// A what-if on a replayed sample: the sample's grid point and draws, with only what
+/// `key=value` overrides set changed (see [`what_if`]).
+#[derive(Debug, Clone)]
+pub struct WhatIf {
+    /// A study of one sample per gain set, every parameter fixed: the replayed sample's
+    /// grid point and draws, with the overrides applied.
+    pub study: crate::Study,
+    /// The what-if's cell in `study` (the replayed cell's gain set).
+    pub cell: u64,
+    /// The sample to run: the replay's, with the overrides (and the replayed sample's
+    /// random streams, e.g. of an irregular sea or measurement noise).
+    pub params: crate::SampleParams,
+    /// The grid point it runs: each axis of the replayed study with its value here (the
+    /// cell's, unless an override set it).
+    pub point: Vec<(&'static str, f64)>,
+}
+
+/// Keys a what-if cannot set: they choose which samples are drawn, not what one does.
+const DRAW_KEYS: [&str; 4] = ["seed", "samples", "design", "basin"];
+
+/// The what-if `overrides` on sample `sample` of cell `cell` of `base`: every grid axis
+/// is fixed at the cell's value, every drawn parameter at the sample's draw (and a
+/// safe-basin sample's initial state at its grid point), then the overrides apply, so
+/// that only what they set changes. Refuses an override that would draw samples or make
+/// a grid, with a message saying why. Errors: the key=value and why.
+pub fn what_if(
+    base: &crate::Study,
+    cell: u64,
+    sample: u64,
+    overrides: &[String],
+) -> Result<WhatIf, (String, String)> {
+    let general = |m: String| (String::new(), m);
+    let p0 = base
+        .sample_at(cell, sample)
+        .map_err(|e| general(e.to_string()))?;
+    let c = base.cell(cell);
+    let mut table = toml::Table::try_from(base.spec())
+        .map_err(|e| general(format!("cannot copy the study: {e}")))?;
+    let mut fix = |key: &str, value: f64| {
+        apply_override(&mut table, &format!("{key}={value:?}"))
+            .map_err(|m| general(format!("cannot fix {key}: {m}")))
+    };
+    for (axis, value) in base.axes().iter().zip(base.cell_values(&c)) {
+        fix(axis.key, value)?;
+    }
+    let samples = base.cell_samples(cell);
+    let dims = base.dims();
+    let row = &samples.draws[sample as usize * dims.len()..(sample as usize + 1) * dims.len()];
+    for (key, &value) in dims.iter().zip(row) {
+        fix(key, value)?;
+    }
+    table.remove("basin");
+    table.insert("samples".into(), toml::Value::Integer(1));
+    for arg in overrides {
+        let key = arg.split_once('=').map_or(arg.as_str(), |(k, _)| k).trim();
+        let root = key.split('.').next().unwrap_or(key);
+        if DRAW_KEYS.contains(&root) {
+            return Err((
+                arg.clone(),
+                format!(
+                    "a what-if on a replay keeps the sample's draws; `{root}` would draw other samples (sweep with --set {arg} instead)"
+                ),
+            ));
+        }
+        apply_override(&mut table, arg).map_err(|m| (arg.clone(), m))?;
+    }
+    let spec = spec_from_table(table).map_err(|m| general(format!("after --set: {m}")))?;
+    let gains_before: Vec<&str> = base.gain_sets().iter().map(|g| g.name.as_str()).collect();
+    let study = crate::Study::new(spec).map_err(|e| general(e.to_string()))?;
+    let gains_after: Vec<&str> = study.gain_sets().iter().map(|g| g.name.as_str()).collect();
+    let single = study.n_cells() == gains_after.len() as u64 && study.dims().is_empty();
+    if !single || gains_after != gains_before {
+        let what = if study.dims().is_empty() {
+            "a grid of values or other gain sets"
+        } else {
+            "a distribution"
+        };
+        return Err((
+            overrides.join(" --set "),
+            format!(
+                "a what-if on a replay sets single values, and this sets {what}; sweep with these --set options instead"
+            ),
+        ));
+    }
+    let mut params = study
+        .sample_at(c.gains as u64, 0)
+        .map_err(|e| general(e.to_string()))?;
+    params.extras.key = p0.extras.key;
+    let point = base
+        .axes()
+        .iter()
+        .zip(base.cell_values(&c))
+        .map(|(axis, value)| {
+            let now = crate::study::params::find(axis.key)
+                .and_then(|d| (d.read)(study.spec()))
+                .and_then(|p| match p {
+                    crate::Param::Fixed(v) => Some(*v),
+                    _ => None,
+                });
+            (axis.key, now.unwrap_or(value))
+        })
+        .collect();
+    Ok(WhatIf {
+        study,
+        cell: c.gains as u64,
+        params,
+        point,
+    })
+}
