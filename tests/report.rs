@@ -461,3 +461,80 @@ fn columns_are_read_from_the_header_so_new_statistics_are_drawn_too() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("has no value"), "{}", stderr(&o));
 }
+
+#[test]
+fn report_leads_with_the_physics_marks_partial_averages_and_the_clipped_command() {
+    // The report study: F = 0.2 near resonance capsizes part of the samples with the small
+    // motor, so some settling times cover only part of a cell's samples.
+    let dir = tempfile::tempdir().expect("tmp");
+    std::fs::write(dir.path().join("study.toml"), crate::support::REPORT_STUDY)
+        .expect("study written");
+    let o = rollcli(
+        dir.path(),
+        &[
+            "sweep",
+            "study.toml",
+            "-o",
+            "s",
+            "--quiet",
+            "--samples",
+            "--trajectories",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = report(dir.path(), &["s", "-o", "page.html", "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(dir.path().join("page.html")).expect("page");
+    let doc = roxmltree::Document::parse(&text).expect("well-formed");
+
+    // The study section: the physical settings first and in the open (not in <details>),
+    // the run's metadata after them.
+    let settings = elements(&doc, "table")
+        .into_iter()
+        .find(|t| t.attribute("id") == Some("settings"))
+        .expect("a settings table");
+    let s = text_of(settings);
+    for needle in [
+        "RK4 step dt, duration",
+        "settling band",
+        "capsize threshold",
+        "gain set paper",
+        "k1 = 2, k2 = 3",
+        "drawn per sample",
+        "grid [",
+    ] {
+        assert!(s.contains(needle), "no `{needle}` in the settings: {s}");
+    }
+    let (at_dt, at_hash) = (
+        text.find("RK4 step dt").expect("dt"),
+        text.find("config_hash").expect("hash"),
+    );
+    assert!(
+        at_dt < at_hash,
+        "the physics comes before the run's metadata"
+    );
+
+    // The p90 settling map marks squares that average over samples that did not settle.
+    let settling = elements(&doc, "figure")
+        .into_iter()
+        .find(|f| f.attribute("id") == Some("settling-time-p90-map"))
+        .expect("the settling map");
+    let labels: Vec<String> = settling
+        .descendants()
+        .filter(|n| n.tag_name().name() == "text")
+        .map(text_of)
+        .collect();
+    assert!(
+        labels.iter().any(|l| l.ends_with('*')),
+        "no marked square: {labels:?}"
+    );
+    assert!(text_of(settling).contains("marked * is over the settled samples only"));
+
+    // The worst samples' torque panel names the command's whole range.
+    let worst = elements(&doc, "figure")
+        .into_iter()
+        .find(|f| f.attribute("id") == Some("worst-samples"))
+        .expect("the worst samples");
+    let legend = text_of(worst);
+    assert!(legend.contains("commanded u_cmd (15): "), "{legend}");
+}

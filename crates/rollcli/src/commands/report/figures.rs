@@ -9,6 +9,7 @@ use std::sync::Once;
 use anyhow::anyhow;
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
+use plotters::element::ComposedElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -260,7 +261,7 @@ pub struct Figure {
 
 const WIDTH: u32 = 1100;
 const PANEL_COLUMNS: usize = 3;
-const BAR_WIDTH: u32 = 130;
+const BAR_WIDTH: u32 = 150;
 
 impl Figure {
     /// Size in pixels.
@@ -407,7 +408,12 @@ fn draw_heatmap<DB: DrawingBackend>(h: &Heatmap, area: &DrawingArea<DB, Shift>) 
         let (pw, ph) = chart.plotting_area().dim_in_pixel();
         if pw / grid.nx.max(1) as u32 >= 28 && ph / grid.ny.max(1) as u32 >= 14 {
             chart.draw_series(all().map(|(i, j)| {
-                let text = at(i, j).map_or_else(|| "–".to_owned(), |v| short(v, fraction));
+                let mark = if grid.partial.get(j * grid.nx + i) == Some(&true) {
+                    "*"
+                } else {
+                    ""
+                };
+                let text = at(i, j).map_or_else(|| "–".to_owned(), |v| short(v, fraction) + mark);
                 let style = font(11)
                     .color(&ink_on(fill(i, j)))
                     .pos(Pos::new(HPos::Center, VPos::Center));
@@ -418,30 +424,59 @@ fn draw_heatmap<DB: DrawingBackend>(h: &Heatmap, area: &DrawingArea<DB, Shift>) 
     draw_colour_bar(&h.scale, &bar)
 }
 
+/// About `n` round tick values (1, 2 or 5 times a power of ten apart) within [lo, hi].
+fn nice_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    let raw = (hi - lo) / n.max(1) as f64;
+    if !(raw > 0.0) || !raw.is_finite() {
+        return vec![lo];
+    }
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .into_iter()
+        .map(|m| m * mag)
+        .find(|&s| s >= raw)
+        .unwrap_or(10.0 * mag);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step + 1e-9).floor() as i64;
+    (first..=last).map(|k| k as f64 * step).collect()
+}
+
+/// The colour bar: the gradient in a strip at the left of `area`, round ticks to its
+/// right, and its title, turned, at the right edge; everything inside the area.
 fn draw_colour_bar<DB: DrawingBackend>(s: &Scale, area: &DrawingArea<DB, Shift>) -> Drawn<DB> {
-    let area = area.margin(36, 56, 4, 24);
-    let mut chart = ChartBuilder::on(&area)
-        .y_label_area_size(78)
-        .build_cartesian_2d(0f64..1f64, s.lo..s.hi)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .y_label_formatter(&axis_number)
-        .y_desc(s.title.as_str())
-        .y_labels(6)
-        .label_style(font(12))
-        .axis_desc_style(font(13))
-        .draw()?;
-    const STEPS: usize = 96;
-    let step = (s.hi - s.lo) / STEPS as f64;
-    chart.draw_series((0..STEPS).map(|k| {
-        let y0 = s.lo + step * k as f64;
-        Rectangle::new(
-            [(0.0, y0), (1.0, y0 + step)],
-            s.colour(y0 + 0.5 * step).filled(),
-        )
-    }))?;
+    let (w, h) = area.dim_in_pixel();
+    let (w, h) = (w as i32, h as i32);
+    let (top, bottom) = (40, (h - 64).max(60));
+    let (x0, x1) = (12, 36);
+    const STEPS: i32 = 96;
+    let span = f64::from(bottom - top);
+    let y_of = |v: f64| bottom - ((v - s.lo) / (s.hi - s.lo) * span).round() as i32;
+    for k in 0..STEPS {
+        let (ya, yb) = (
+            bottom - (k * (bottom - top)) / STEPS,
+            bottom - ((k + 1) * (bottom - top)) / STEPS,
+        );
+        let v = s.lo + (s.hi - s.lo) * (f64::from(k) + 0.5) / f64::from(STEPS);
+        area.draw(&Rectangle::new([(x0, yb), (x1, ya)], s.colour(v).filled()))?;
+    }
+    area.draw(&Rectangle::new([(x0, top), (x1, bottom)], BLACK.mix(0.5)))?;
+    for v in nice_ticks(s.lo, s.hi, 5) {
+        let y = y_of(v);
+        area.draw(&PathElement::new(vec![(x1, y), (x1 + 5, y)], BLACK))?;
+        let style = font(12)
+            .color(&BLACK)
+            .pos(Pos::new(HPos::Left, VPos::Center));
+        area.draw(&Text::new(axis_number(&v), (x1 + 8, y), style))?;
+    }
+    let title = font(13)
+        .transform(FontTransform::Rotate90)
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Center, VPos::Center));
+    area.draw(&Text::new(
+        s.title.clone(),
+        (w - 22, (top + bottom) / 2),
+        title,
+    ))?;
     Ok(())
 }
 
@@ -528,8 +563,11 @@ fn draw_lines<DB: DrawingBackend>(l: &Lines, area: &DrawingArea<DB, Shift>) -> D
             .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?
             .label(c.name.as_str())
             .legend(move |(x, y)| {
-                let st = colour.stroke_width(if dashed { 1 } else { 2 });
-                PathElement::new(vec![(x, y), (x + 22, y)], st)
+                legend_line(
+                    (x, y),
+                    colour.stroke_width(if dashed { 1 } else { 2 }),
+                    dashed,
+                )
             });
     }
     chart
@@ -540,6 +578,27 @@ fn draw_lines<DB: DrawingBackend>(l: &Lines, area: &DrawingArea<DB, Shift>) -> D
         .label_font(font(12))
         .draw()?;
     Ok(())
+}
+
+/// Two composed legend segments.
+type Segments<DB> =
+    ComposedElement<(i32, i32), DB, PathElement<(i32, i32)>, PathElement<(i32, i32)>>;
+
+/// A legend's line sample from x to x + 22 at height y in `style`: solid, or dashed as
+/// [`DashedLineSeries`] draws it (6 on, 4 off) when `dashed`, so that the legend shows
+/// the line as it is plotted.
+fn legend_line<DB: DrawingBackend>(
+    (x, y): (i32, i32),
+    style: ShapeStyle,
+    dashed: bool,
+) -> ComposedElement<(i32, i32), DB, PathElement<(i32, i32)>, Segments<DB>> {
+    let s = if dashed {
+        [(0, 6), (10, 16), (20, 22)]
+    } else {
+        [(0, 8), (8, 16), (16, 22)]
+    };
+    let seg = |(a, b): (i32, i32)| PathElement::new(vec![(a, 0), (b, 0)], style);
+    EmptyElement::at((x, y)) + seg(s[0]) + seg(s[1]) + seg(s[2])
 }
 
 /// Most steps drawn per distribution function.
@@ -668,9 +727,7 @@ fn draw_traces<DB: DrawingBackend>(t: &Traces, area: &DrawingArea<DB, Shift>) ->
                 category(3).stroke_width(1),
             ))?
             .label(format!("capsize threshold α = {threshold}"))
-            .legend(|(x, y)| {
-                PathElement::new(vec![(x, y), (x + 22, y)], category(3).stroke_width(1))
-            });
+            .legend(|(x, y)| legend_line((x, y), category(3).stroke_width(1), true));
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperLeft)
@@ -679,17 +736,24 @@ fn draw_traces<DB: DrawingBackend>(t: &Traces, area: &DrawingArea<DB, Shift>) ->
             .label_font(font(11))
             .draw()?;
 
-        // Torque: delivered u and commanded u_cmd (clipped to 3× the largest |u|, since
-        // the command grows without bound as the ship capsizes), saturation shaded.
+        // Torque: delivered u and commanded u_cmd over the command's whole range, unless
+        // the command runs away (as it does while the ship capsizes): then clipped at 20×
+        // the largest |u|, with the clip drawn and the command's range in the legend.
         let u_max = idx.iter().map(|&i| run.u[i].abs()).fold(0.0f64, f64::max);
-        let clip = if u_max > 0.0 {
-            3.0 * u_max
+        let (c_lo, c_hi) = idx
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &i| {
+                (a.min(run.u_cmd[i]), b.max(run.u_cmd[i]))
+            });
+        let bound = if u_max > 0.0 {
+            20.0 * u_max
         } else {
             f64::INFINITY
         };
+        let clipped = c_lo < -bound || c_hi > bound;
         let (u0, u1) = range_of(
             idx.iter()
-                .flat_map(|&i| [run.u[i], run.u_cmd[i].clamp(-clip, clip)]),
+                .flat_map(|&i| [run.u[i], run.u_cmd[i].clamp(-bound, bound)]),
             0.05,
         );
         let mut chart = ChartBuilder::on(&bottom)
@@ -738,13 +802,35 @@ fn draw_traces<DB: DrawingBackend>(t: &Traces, area: &DrawingArea<DB, Shift>) ->
                 idx.iter().map(|&i| (run.t[i], run.u_cmd[i].clamp(u0, u1))),
                 RGBColor(120, 120, 120).stroke_width(1),
             ))?
-            .label("commanded u_cmd (15)")
+            .label(format!(
+                "commanded u_cmd (15): {} to {}{}",
+                axis_number(&c_lo),
+                axis_number(&c_hi),
+                if clipped {
+                    format!(", clipped at ±{} (dotted)", axis_number(&bound))
+                } else {
+                    String::new()
+                }
+            ))
             .legend(|(x, y)| {
                 PathElement::new(
                     vec![(x, y), (x + 22, y)],
                     RGBColor(120, 120, 120).stroke_width(1),
                 )
             });
+        if clipped {
+            for edge in [-bound, bound]
+                .into_iter()
+                .filter(|e| (u0..=u1).contains(e))
+            {
+                chart.draw_series(DashedLineSeries::new(
+                    [(0.0, edge), (t_end, edge)],
+                    2,
+                    3,
+                    RGBColor(120, 120, 120).stroke_width(1),
+                ))?;
+            }
+        }
         chart
             .draw_series(LineSeries::new(
                 idx.iter().map(|&i| (run.t[i], run.u[i].clamp(u0, u1))),
@@ -786,6 +872,7 @@ mod tests {
                         nx: 2,
                         ny: 3,
                         values: vec![Some(0.0), Some(0.5), None, Some(1.0), Some(0.2), Some(0.9)],
+                        partial: vec![false, true, false, false, false, false],
                     },
                 )],
                 scale: Scale::new(
@@ -823,6 +910,50 @@ mod tests {
         assert!(svg.matches("<rect").count() >= 6);
         let png = f.png()?;
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        Ok(())
+    }
+
+    #[test]
+    fn the_colour_bar_keeps_its_ticks_inside_the_figure_and_apart() -> anyhow::Result<()> {
+        // Round ticks, at least 3, inside the figure (a tick's width at 12 px is at most
+        // 7.5 px per character), at least 1.5 font heights apart.
+        assert_eq!(nice_ticks(0.0, 1.0, 5), [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]);
+        assert_eq!(nice_ticks(0.84, 15.5, 5), [5.0, 10.0, 15.0]);
+        let mut f = small_heatmap();
+        if let Plot::Heatmap(h) = &mut f.plot {
+            h.scale = Scale::new(
+                [0.84, 15.5].into_iter(),
+                None,
+                Palette::Viridis,
+                "p90 settling time (1/ω0)".into(),
+            );
+        }
+        let svg = f.svg()?;
+        let doc = roxmltree::Document::parse(&svg)?;
+        let (w, _) = f.size();
+        let bar_x = f64::from(w - BAR_WIDTH);
+        let mut ys = Vec::new();
+        for t in doc.descendants().filter(|n| n.has_tag_name("text")) {
+            let (Some(x), Some(y)) = (t.attribute("x"), t.attribute("y")) else {
+                continue;
+            };
+            let (x, y): (f64, f64) = (x.parse()?, y.parse()?);
+            let text = t.text().unwrap_or("");
+            if x < bar_x || t.attribute("transform").is_some() {
+                continue;
+            }
+            assert!(
+                x + 7.5 * text.chars().count() as f64 <= f64::from(w),
+                "tick {text} at x = {x} leaves the figure"
+            );
+            ys.push(y);
+        }
+        assert!(ys.len() >= 3, "{} ticks", ys.len());
+        ys.sort_by(f64::total_cmp);
+        assert!(
+            ys.windows(2).all(|p| p[1] - p[0] >= 18.0),
+            "ticks {ys:?} are cramped"
+        );
         Ok(())
     }
 

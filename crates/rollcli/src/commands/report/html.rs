@@ -103,14 +103,173 @@ pub fn sig4(x: f64) -> String {
     }
 }
 
+/// A study value as written: a number, a list (a grid), a range or a distribution.
+fn param_text(v: &Value) -> String {
+    match v {
+        Value::Object(o) if o.contains_key("dist") => {
+            let name = o.get("dist").and_then(Value::as_str).unwrap_or("?");
+            let args: Vec<String> = o
+                .iter()
+                .filter(|(k, _)| k.as_str() != "dist")
+                .map(|(k, v)| format!("{k} = {}", number(v)))
+                .collect();
+            format!("{name} ({}), drawn per sample", args.join(", "))
+        }
+        Value::Object(o) if o.contains_key("steps") => {
+            let get = |k: &str| o.get(k).map_or_else(String::new, number);
+            format!(
+                "grid of {} values from {} to {}",
+                get("steps"),
+                get("from"),
+                get("to")
+            )
+        }
+        Value::Array(items) => format!(
+            "grid [{}]",
+            items.iter().map(number).collect::<Vec<_>>().join(", ")
+        ),
+        Value::Object(_) => v.to_string(),
+        other => number(other),
+    }
+}
+
+/// The study's physical settings, first: the step and duration, the settling band, the
+/// capsize threshold, every parameter as written (fixed, grid or distribution), the gain
+/// sets, the samples; then what the outputs were.
+fn settings(out: &mut String, config: &Value) {
+    let mut rows: Vec<(String, String)> = Vec::new();
+    let sim = &config["sim"];
+    let n = |v: &Value| number(v);
+    rows.push((
+        "RK4 step dt, duration".into(),
+        format!("{}, {} (1/ω0)", n(&sim["dt"]), n(&sim["duration"])),
+    ));
+    let band = match (sim.get("settling_band"), sim.get("settling_relative")) {
+        (Some(b), _) => format!("|α| ≤ {}", n(b)),
+        (None, Some(r)) => format!("|α| ≤ {} × √(α0² + α'0²)", n(r)),
+        _ => "|α| ≤ 0.01".into(),
+    };
+    rows.push((
+        "settling band, dwell".into(),
+        format!(
+            "{band}, dwell {}",
+            sim.get("settling_dwell").map_or("0".into(), n)
+        ),
+    ));
+    rows.push((
+        "capsize threshold".into(),
+        format!("α > {}", sim.get("capsize_threshold").map_or("1".into(), n)),
+    ));
+    if let Some(p) = sim.get("control_period") {
+        rows.push(("control period (digital controller)".into(), n(p)));
+    }
+    if sim.get("compare_off").and_then(Value::as_bool) == Some(true) {
+        rows.push(("stabilizer-off comparison".into(), "yes".into()));
+    }
+    for section in [
+        "plant",
+        "wave",
+        "estimate",
+        "actuator",
+        "initial",
+        "controller",
+        "basin",
+    ] {
+        let Some(Value::Object(o)) = config.get(section) else {
+            continue;
+        };
+        for (key, value) in o {
+            let name = format!("{section}.{key}");
+            let label = units::title(&name);
+            let shown = if label == name {
+                name.clone()
+            } else {
+                format!("{name}: {label}")
+            };
+            rows.push((shown, param_text(value)));
+        }
+    }
+    if let Some(Value::Array(gains)) = config.get("gains") {
+        for g in gains {
+            let name = g.get("name").and_then(Value::as_str).unwrap_or("?");
+            let law = g
+                .get("law")
+                .and_then(Value::as_str)
+                .map_or(String::new(), |l| format!(", law {l}"));
+            rows.push((
+                format!("gain set {name}"),
+                format!("k1 = {}, k2 = {}{law}", n(&g["k1"]), n(&g["k2"])),
+            ));
+        }
+    }
+    rows.push((
+        "samples per cell, design, seed".into(),
+        format!(
+            "{}, {}, {}",
+            n(&config["samples"]),
+            config
+                .get("design")
+                .and_then(Value::as_str)
+                .unwrap_or("random"),
+            n(&config["seed"])
+        ),
+    ));
+    out.push_str("<table class=\"facts\" id=\"settings\"><tbody>\n");
+    for (k, v) in rows {
+        let _ = writeln!(
+            out,
+            "<tr><th>{}</th><td>{}</td></tr>",
+            escape(&k),
+            escape(&v)
+        );
+    }
+    out.push_str("</tbody></table>\n");
+}
+
+/// The run's metadata, in the order a reader wants it (what ran, how big, the outcome,
+/// how fast), then anything else.
+const RUN_ORDER: [&str; 20] = [
+    "config_path",
+    "cells",
+    "cell_range",
+    "shard",
+    "resumed",
+    "samples_per_cell",
+    "steps_per_sample",
+    "axes",
+    "sampled",
+    "capsized",
+    "diverged",
+    "sample_steps",
+    "wall_seconds",
+    "sample_steps_per_second",
+    "threads",
+    "isa",
+    "outputs",
+    "tool",
+    "version",
+    "config_hash",
+];
+
 fn facts(out: &mut String, run: &Value) {
     let Some(obj) = run.as_object() else {
         return;
     };
-    out.push_str("<table class=\"facts\"><tbody>\n");
-    for (key, value) in obj {
+    if let Some(config) = obj.get("config") {
+        settings(out, config);
+    }
+    let mut keys: Vec<&String> = RUN_ORDER
+        .iter()
+        .filter_map(|k| obj.get_key_value(*k).map(|(k, _)| k))
+        .collect();
+    keys.extend(
+        obj.keys()
+            .filter(|k| !RUN_ORDER.contains(&k.as_str()) && k.as_str() != "config"),
+    );
+    out.push_str("<h3>The run</h3>\n<table class=\"facts\" id=\"run\"><tbody>\n");
+    for key in keys {
+        let value = &obj[key];
         let text = match (key.as_str(), value) {
-            ("config", _) => continue,
             ("axes", Value::Array(axes)) => axes
                 .iter()
                 .map(|a| {

@@ -284,9 +284,16 @@ fn heatmap(
     x: usize,
     y: usize,
 ) -> Figure {
+    // A settling time covers only the settled samples: mark where that is not all.
+    let settling = metric.starts_with("settling");
+    let coverage = settling.then(|| s.column("settled_fraction")).flatten();
     let panels: Vec<(String, select::Grid)> = (0..s.gain_sets.len())
-        .map(|g| (gains[g].clone(), select::grid(s, sel, x, y, column, g)))
+        .map(|g| {
+            let grid = select::grid(s, sel, (x, y), column, coverage, g);
+            (gains[g].clone(), grid)
+        })
         .collect();
+    let any_partial = panels.iter().any(|(_, g)| g.partial.iter().any(|&p| p));
     let fixed = units::is_fraction(metric).then_some((0.0, 1.0));
     let scale = Scale::new(
         panels
@@ -297,7 +304,7 @@ fn heatmap(
         units::title(metric),
     );
     let what = sel.describe(s, &[]);
-    let missing = if metric.starts_with("settling") {
+    let missing = if settling {
         " Grey: no sample of those cells settled."
     } else {
         " Grey: undefined in those cells."
@@ -307,12 +314,19 @@ fn heatmap(
     } else {
         " Each square is the mean over the averaged axes' cells where it is defined."
     };
+    let marked = match (any_partial, settling) {
+        (false, _) => "",
+        (true, true) => {
+            " A value marked * is over the settled samples only: in that square some samples did not settle (a settled fraction below 1, or none settled in one of the cells averaged); read it beside the capsize map."
+        }
+        (true, false) => " A value marked * leaves out cells where the statistic is undefined.",
+    };
     Figure {
         id: format!("{}-map", metric.replace('_', "-")),
         title: capitalized(&units::label(metric)),
         subtitle: capitalized(&what),
         caption: format!(
-            "{} per cell, one panel per gain set, over {} and {}.{averaged}{missing}",
+            "{} per cell, one panel per gain set, over {} and {}.{averaged}{missing}{marked}",
             capitalized(&units::title(metric)),
             units::title(&s.axes[x].key),
             units::title(&s.axes[y].key)

@@ -192,7 +192,7 @@ impl Selection {
 
 /// A metric over two axes for one gain set: `values[j * nx + i]` at x value i, y value
 /// j, the mean over the selected cells there where it is defined (None: no cell, or the
-/// statistic is undefined in all of them).
+/// statistic is undefined in all of them), and whether that value hides something.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
     /// Number of x values.
@@ -201,39 +201,58 @@ pub struct Grid {
     pub ny: usize,
     /// Row-major values, y outer.
     pub values: Vec<Option<f64>>,
+    /// Per square: the value leaves out part of what it reduces: a cell where the
+    /// statistic is undefined, or where it covers only part of the samples (a settled
+    /// fraction below 1 for a settling time).
+    pub partial: Vec<bool>,
 }
 
-/// The grid of `metric` for gain set `gain` over axes (x, y) of the selection.
+/// The grid of `metric` for gain set `gain` over axes (x, y) of the selection. `coverage`
+/// is the fraction of each cell's samples that the metric covers (the settled fraction
+/// for a settling time; None: all of them).
 pub fn grid(
     summary: &Summary,
     sel: &Selection,
-    x: usize,
-    y: usize,
+    (x, y): (usize, usize),
     metric: &[Option<f64>],
+    coverage: Option<&[Option<f64>]>,
     gain: usize,
 ) -> Grid {
     let (nx, ny) = (summary.axes[x].values.len(), summary.axes[y].values.len());
     let mut sum = vec![0.0; nx * ny];
     let mut count = vec![0u64; nx * ny];
+    let mut partial = vec![false; nx * ny];
     // Rows in file order: a fixed summation order.
     for (r, value) in metric.iter().enumerate().take(summary.len()) {
         if summary.gain_of_row[r] != gain || !sel.keeps_row(summary, r) {
             continue;
         }
+        let k = summary.axis_index[y][r] * nx + summary.axis_index[x][r];
+        let covered = coverage.is_none_or(|c| c[r].is_some_and(|f| f >= 1.0));
+        if !covered || value.is_none() {
+            partial[k] = true;
+        }
         if let Some(v) = *value {
-            let k = summary.axis_index[y][r] * nx + summary.axis_index[x][r];
             sum[k] += v;
             count[k] += 1;
         }
     }
+    let values: Vec<Option<f64>> = sum
+        .iter()
+        .zip(&count)
+        .map(|(&s, &c)| (c > 0).then(|| s / c as f64))
+        .collect();
+    // An undefined square shows itself (grey); only a value can hide something.
+    let partial = partial
+        .iter()
+        .zip(&values)
+        .map(|(&p, v)| p && v.is_some())
+        .collect();
     Grid {
         nx,
         ny,
-        values: sum
-            .iter()
-            .zip(&count)
-            .map(|(&s, &c)| (c > 0).then(|| s / c as f64))
-            .collect(),
+        values,
+        partial,
     }
 }
 
@@ -306,11 +325,39 @@ mod tests {
                 .starts_with("mean over motor top speed")
         );
         let p = s.column("capsize_probability").expect("column");
-        let g = grid(&s, &sel, 1, 0, p, 0);
+        let g = grid(&s, &sel, (1, 0), p, None, 0);
         assert_eq!((g.nx, g.ny), (3, 2));
+        assert!(g.partial.iter().all(|&p| !p));
         // Mean over omega_max of (F·Ω, 0): F·Ω / 2.
         assert_eq!(g.values[0], Some(0.1 * 0.8 / 2.0));
         assert_eq!(g.values[5], Some(0.2 * 1.0 / 2.0));
+        Ok(())
+    }
+
+    #[test]
+    fn a_square_that_averages_over_unsettled_cells_is_marked() -> anyhow::Result<()> {
+        // Settled fraction 1 at ω_max = 50, 0.2 at 20 (F·Ω·... as the capsize column):
+        // a p90 defined in both cells, but the one at 20 covers a fifth of its samples.
+        let s = resonance_like();
+        let sel = choose(&s, None, None, &[])?;
+        let p90: Vec<Option<f64>> = (0..s.len()).map(|r| Some(r as f64)).collect();
+        let settled: Vec<Option<f64>> = (0..s.len())
+            .map(|r| Some(if s.rows[r][4] == "20" { 0.2 } else { 1.0 }))
+            .collect();
+        let g = grid(&s, &sel, (1, 0), &p90, Some(&settled), 0);
+        assert!(
+            g.partial.iter().all(|&p| p),
+            "every square averages an unsettled cell"
+        );
+        let all: Vec<Option<f64>> = vec![Some(1.0); s.len()];
+        let g = grid(&s, &sel, (1, 0), &p90, Some(&all), 0);
+        assert!(g.partial.iter().all(|&p| !p));
+        // Undefined in one of the two averaged cells: marked too.
+        let mut holes = p90.clone();
+        holes[0] = None;
+        let g = grid(&s, &sel, (1, 0), &holes, None, 0);
+        assert!(g.partial[0] && !g.partial[1]);
+        assert_eq!(g.values[0], Some(1.0));
         Ok(())
     }
 
