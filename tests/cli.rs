@@ -35,7 +35,8 @@ fn sweep_writes_summary_samples_run_and_trajectories() {
     let dir = tempfile::tempdir().expect("tmp");
     write_config(dir.path(), SMALL);
     ok(&rollcli(dir.path(), &["sweep", "study.toml", "--quiet"]));
-    let out = dir.path().join("study");
+    // Without -o: runs/ and the study's name.
+    let out = dir.path().join("runs").join("study");
     for f in [
         "summary.csv",
         "samples.csv",

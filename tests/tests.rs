@@ -8,6 +8,7 @@ mod docs;
 mod literature;
 mod oracles;
 mod props;
+mod readme;
 mod report;
 mod resume;
 mod support;

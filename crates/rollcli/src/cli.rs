@@ -101,7 +101,7 @@ pub struct StudyArgs {
 pub struct SweepArgs {
     #[command(flatten)]
     pub study: StudyArgs,
-    /// Output directory [default: the study file's name without extension].
+    /// Output directory [default: runs/NAME, NAME the study file's name without extension].
     #[arg(short, long, value_name = "DIR")]
     pub output: Option<PathBuf>,
     /// Worker threads [default: all cores].

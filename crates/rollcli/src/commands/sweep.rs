@@ -29,9 +29,11 @@ pub fn shard_cells(total: u64, k: u64, n: u64) -> std::ops::Range<u64> {
     at(k)..at(k + 1)
 }
 
-/// The output directory when `-o` is not given: the study file's name without extension.
+/// The output directory when `-o` is not given: `runs/` and the study file's name
+/// without extension, in the current directory (one folder for every run's outputs,
+/// which a repository can ignore as a whole).
 fn default_output(config: &Path) -> PathBuf {
-    PathBuf::from(config.file_stem().unwrap_or_else(|| "sweep".as_ref()))
+    Path::new("runs").join(config.file_stem().unwrap_or_else(|| "sweep".as_ref()))
 }
 
 /// A sweep, checked and ready to run.
