@@ -98,6 +98,8 @@ def test_settling_curves_end_at_each_gain_sets_settled_fraction(result: rollpy.S
         assert line.get_ydata()[-1] == pytest.approx(t.notna().mean())
         assert line.get_xdata()[-1] == pytest.approx(t.max())
         assert line.get_label().startswith(f"{name}: {t.notna().sum()} of {len(t)} samples settled")
+    title = fig.axes[0].get_title()
+    assert "pooled over wave frequency" in title and "over over" not in title, title
 
 
 def test_saturation_curves_are_the_mean_saturated_fraction(result: rollpy.SweepResult) -> None:
@@ -114,7 +116,8 @@ def test_saturation_curves_are_the_mean_saturated_fraction(result: rollpy.SweepR
 def test_without_matplotlib_the_error_says_what_to_install(result: rollpy.SweepResult, monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     monkeypatch.setitem(sys.modules, "matplotlib.pyplot", None)
-    with pytest.raises(ImportError, match=r"rollpy\[plot\]"):
+    # The command works from anywhere (rollpy is installed), and from the repository.
+    with pytest.raises(ImportError, match=r"pip install matplotlib .*pip install \"\./crates/rollpy\[plot\]\""):
         result.plot.heatmap()
     # The numbers need no matplotlib.
     assert result.plot.grid()[2].shape == (2, 3)

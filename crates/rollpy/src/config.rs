@@ -86,22 +86,58 @@ fn prefix(label: Option<&str>) -> String {
 /// Parses TOML text or a dict (`config`) into a validated study. `label` (the file's
 /// path, if any) starts every message, as in the CLI.
 pub fn load(py: Python<'_>, config: &Bound<'_, PyAny>, label: Option<&str>) -> PyResult<Study> {
+    load_with(py, config, label, &[], |_| {})
+}
+
+/// [`load`] with `key=value` overrides `sets` (as `rollcli --set`) and `flags` applying
+/// the call's own options to the study before it is validated.
+pub fn load_with(
+    py: Python<'_>,
+    config: &Bound<'_, PyAny>,
+    label: Option<&str>,
+    sets: &[String],
+    flags: impl FnOnce(&mut StudySpec),
+) -> PyResult<Study> {
+    let mut spec = load_spec(py, config, label, sets)?;
+    flags(&mut spec);
+    let pre = prefix(label);
+    Study::new(spec).map_err(|e| param_error(py, &pre, &e))
+}
+
+/// The study (TOML text or a dict) as written, with the overrides `sets` applied.
+pub fn load_spec(
+    py: Python<'_>,
+    config: &Bound<'_, PyAny>,
+    label: Option<&str>,
+    sets: &[String],
+) -> PyResult<StudySpec> {
     let pre = prefix(label);
     let parse = |message: String| config_error(py, format!("{pre}{message}"), None, None, None);
-    let spec: StudySpec = if let Ok(text) = config.cast::<PyString>() {
+    let mut table = if let Ok(text) = config.cast::<PyString>() {
         let text = text.to_cow()?;
         let what = if label.is_some() { "file" } else { "study" };
-        studyfile::spec_from_text(&text, what).map_err(parse)?
+        // Checked as a whole first (emptiness, line and column).
+        let spec = studyfile::spec_from_text(&text, what).map_err(parse)?;
+        if sets.is_empty() {
+            return Ok(spec);
+        }
+        studyfile::table_from_text(&text).map_err(parse)?
     } else if let Ok(dict) = config.cast::<PyDict>() {
-        let table = to_table(dict, "")?;
-        studyfile::spec_from_table(table).map_err(parse)?
+        to_table(dict, "")?
     } else {
         return Err(PyTypeError::new_err(format!(
             "config must be a path, a TOML string or a dict, not {}",
             config.get_type().name()?
         )));
     };
-    Study::new(spec).map_err(|e| param_error(py, &pre, &e))
+    for arg in sets {
+        studyfile::apply_override(&mut table, arg).map_err(|message| {
+            let key = arg.split_once('=').map(|(k, _)| k.trim().to_string());
+            config_error(py, format!("set {arg}: {message}"), key, None, None)
+        })?;
+    }
+    let after = if sets.is_empty() { "" } else { "after set: " };
+    studyfile::spec_from_table(table).map_err(|m| parse(format!("{after}{m}")))
 }
 
 fn to_table(dict: &Bound<'_, PyDict>, path: &str) -> PyResult<toml::Table> {

@@ -138,9 +138,14 @@ fn check_memory(
 /// Parses and validates a study (TOML text or a dict) and returns a JSON report of its
 /// size: cells, axes, samples, steps, sample-steps and the memory a sweep needs.
 #[pyfunction]
-#[pyo3(signature = (config, label=None))]
-fn validate(py: Python<'_>, config: &Bound<'_, PyAny>, label: Option<&str>) -> PyResult<String> {
-    let study = config::load(py, config, label)?;
+#[pyo3(signature = (config, label=None, *, set=Vec::new()))]
+fn validate(
+    py: Python<'_>,
+    config: &Bound<'_, PyAny>,
+    label: Option<&str>,
+    set: Vec<String>,
+) -> PyResult<String> {
+    let study = config::load_with(py, config, label, &set, |_| {})?;
     let spec = study.spec();
     check_memory(py, &study, label, spec.output.trajectories)?;
     let mem = memory_estimate(&study, DEFAULT_SAMPLES_IN_FLIGHT, spec.output.trajectories);
@@ -164,9 +169,12 @@ fn validate(py: Python<'_>, config: &Bound<'_, PyAny>, label: Option<&str>) -> P
 
 /// Runs cells `cells` (default: all) of a study. Returns a dict with `summary` and
 /// `samples` (dicts of column → numpy array; `samples` is None unless asked for) and
-/// `run` (JSON text of the run's metadata, the fields of rollcli's run.json).
+/// `run` (JSON text of the run's metadata, the fields of rollcli's run.json). `set`:
+/// `key=value` overrides, as `rollcli --set`; the run's resolved study has
+/// `output.samples` as `samples` says.
 #[pyfunction]
-#[pyo3(signature = (config, label=None, *, cells=None, threads=None, samples=true, progress=None))]
+#[pyo3(signature = (config, label=None, *, cells=None, threads=None, samples=true, progress=None, set=Vec::new()))]
+#[allow(clippy::too_many_arguments)]
 fn sweep<'py>(
     py: Python<'py>,
     config: &Bound<'py, PyAny>,
@@ -175,8 +183,11 @@ fn sweep<'py>(
     threads: Option<usize>,
     samples: bool,
     progress: Option<Py<PyAny>>,
+    set: Vec<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let study = config::load(py, config, label)?;
+    let study = config::load_with(py, config, label, &set, |spec| {
+        spec.output.samples = samples;
+    })?;
     let n_cells = study.n_cells();
     let (start, stop) = cells.unwrap_or((0, n_cells));
     study
@@ -277,9 +288,12 @@ fn sweep<'py>(
 
 /// Replays sample `sample` of cell `cell`, as `rollcli simulate`. Returns a dict with
 /// `report` (JSON text of {cell, sample, params, metrics}, the CLI's output) and
-/// `trajectory` (dict of numpy arrays, every `every`-th point; None unless `record`).
+/// `trajectory` (dict of numpy arrays, every `every`-th point and the last; None unless
+/// `record`). With `set`, a what-if ([`rollcore::studyfile::what_if`]): the sample's grid
+/// point and draws, with only what is set changed.
 #[pyfunction]
-#[pyo3(signature = (config, label=None, *, cell=0, sample=0, record=true, every=None))]
+#[pyo3(signature = (config, label=None, *, cell=0, sample=0, record=true, every=None, set=Vec::new()))]
+#[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
     config: &Bound<'py, PyAny>,
@@ -288,12 +302,32 @@ fn simulate<'py>(
     sample: u64,
     record: bool,
     every: Option<u64>,
+    set: Vec<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let study = config::load(py, config, label)?;
-    let params = study.sample_at(cell, sample).map_err(|e| match e {
+    let base = config::load(py, config, label)?;
+    let index_error = |e: IndexError| match e {
         IndexError::Sample { .. } => PyValueError::new_err(format!("sample = {sample} {e}")),
         _ => PyValueError::new_err(format!("cell = {cell} {e}")),
-    })?;
+    };
+    base.sample_at(cell, sample).map_err(index_error)?;
+    let (study, run_cell, params, point) = if set.is_empty() {
+        let params = base.sample_at(cell, sample).map_err(index_error)?;
+        let c = base.cell(cell);
+        let point: Vec<(&str, f64)> = base
+            .axes()
+            .iter()
+            .map(|a| a.key)
+            .zip(base.cell_values(&c))
+            .collect();
+        (base, cell, params, point)
+    } else {
+        let w = rollcore::studyfile::what_if(&base, cell, sample, &set).map_err(|(arg, m)| {
+            let what = if arg.is_empty() { set.join(", ") } else { arg };
+            config::config_error(py, format!("set {what}: {m}"), None, None, None)
+        })?;
+        (w.study, w.cell, w.params, w.point)
+    };
+    let gains = study.gain_sets()[study.cell(run_cell).gains].name.clone();
     if every == Some(0) {
         return Err(PyValueError::new_err("every must be at least 1"));
     }
@@ -309,8 +343,14 @@ fn simulate<'py>(
             (m, None)
         }
     });
-    let report =
-        serde_json::json!({ "cell": cell, "sample": sample, "params": params, "metrics": metrics });
+    let grid: serde_json::Map<String, serde_json::Value> = point
+        .iter()
+        .map(|&(k, v)| (k.to_owned(), v.into()))
+        .collect();
+    let report = serde_json::json!({
+        "cell": cell, "sample": sample, "gains": gains, "grid": grid, "set": set,
+        "params": params, "metrics": metrics,
+    });
     let out = PyDict::new(py);
     out.set_item("report", report.to_string())?;
     match trajectory {

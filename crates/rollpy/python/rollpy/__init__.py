@@ -11,7 +11,8 @@ The Rust engine of ``rollcli`` (rollcore), from Python, with the same numbers:
 - :func:`validate` checks a study and tells its size.
 - :mod:`rollpy.distributed` runs a sweep on a Dask cluster, with the local result.
 - ``result.plot`` (:mod:`rollpy.plot`) draws a sweep's heatmaps, settling-time
-  distributions and saturation curves with matplotlib (``pip install rollpy[plot]``).
+  distributions and saturation curves with matplotlib (``pip install matplotlib``; in a
+  rollstab checkout ``pip install "./crates/rollpy[plot]"``).
 
 A study (``config``) is one of:
 
@@ -35,7 +36,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -65,6 +66,44 @@ Config = Union[str, "os.PathLike[str]", Mapping[str, Any]]
 """A study: a path, a TOML string or a dict of the CLI's schema."""
 
 Progress = Union[bool, Callable[[int, float], object], None]
+
+Overrides = Union[Sequence[str], Mapping[str, Any], None]
+"""``set=``: ``key=value`` overrides of a study, as ``rollcli --set``: a list of
+``"key=value"`` strings (the value in TOML, e.g. ``"wave.omega=[0.8, 0.9]"``) or a dict
+``{"wave.omega": 0.9, "gains.0.k1": 4}``."""
+
+
+def _toml(value: Any, key: str) -> str:
+    """A Python value as a TOML value, for ``set=``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return repr(float(value))
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_toml(v, key) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml(v, key)}" for k, v in value.items()) + " }"
+    raise TypeError(f"set: the value of {key} ({value!r}) is not a number, bool, string, list or dict")
+
+
+def _overrides(set: Overrides) -> list[str]:
+    """``set=`` as ``key=value`` strings."""
+    if set is None:
+        return []
+    if isinstance(set, Mapping):
+        return [f"{k}={_toml(v, str(k))}" for k, v in set.items()]
+    if isinstance(set, str):
+        raise TypeError('set must be a list of "key=value" strings or a dict, not a single string')
+    out = []
+    for item in set:
+        if not isinstance(item, str):
+            raise TypeError(f"set: {item!r} is not a \"key=value\" string")
+        out.append(item)
+    return out
 
 
 def _source(config: Config) -> Tuple[Any, Optional[str]]:
@@ -118,41 +157,66 @@ def _plain(value: Any, key: str) -> Any:
 
 
 class _StderrProgress:
-    """A progress line on stderr (tqdm's bar when tqdm is installed)."""
+    """Progress on stderr: tqdm's bar on a terminal when tqdm is installed, a line
+    rewritten in place on a terminal without it, and whole lines at most every
+    ``LINE_SECONDS`` (and once at the end) when stderr is a file or a pipe."""
+
+    LINE_SECONDS = 10.0
 
     def __init__(self, label: str) -> None:
         self.label = label
         self.started = time.monotonic()
         self.bar: Any = None
-        self.last = 0.0
+        self.last: Optional[float] = None
+        self.done = 0
+        self.total = 0.0
         try:
-            from tqdm.auto import tqdm
-        except ImportError:
-            self.tqdm = None
-        else:
-            self.tqdm = tqdm
+            self.terminal = sys.stderr.isatty()
+        except (AttributeError, ValueError):
+            self.terminal = False
+        self.tqdm = None
+        if self.terminal:
+            try:
+                from tqdm.auto import tqdm
+            except ImportError:
+                pass
+            else:
+                self.tqdm = tqdm
 
-    def __call__(self, done: int, total: float) -> None:
-        if self.tqdm is not None:
-            if self.bar is None:
-                self.bar = self.tqdm(total=total, desc=self.label, unit="sample-steps", unit_scale=True)
-            self.bar.update(done - self.bar.n)
-            return
+    def _line(self, done: int, total: float) -> str:
         elapsed = time.monotonic() - self.started
         frac = done / total if total else 1.0
         rate = done / elapsed if elapsed > 0 else 0.0
         eta = (total - done) / rate if rate > 0 else math.inf
         eta_s = f"{eta:.0f} s" if math.isfinite(eta) else "?"
-        sys.stderr.write(
-            f"\r{self.label}: {100 * frac:5.1f} %  {rate:.3e} sample-steps/s  ETA {eta_s}   "
-        )
-        sys.stderr.flush()
+        return f"{self.label}: {100 * frac:5.1f} %  {rate:.3e} sample-steps/s  ETA {eta_s}"
+
+    def __call__(self, done: int, total: float) -> None:
+        self.done, self.total = done, total
+        if self.tqdm is not None:
+            if self.bar is None:
+                self.bar = self.tqdm(total=total, desc=self.label, unit="sample-steps", unit_scale=True)
+            self.bar.update(done - self.bar.n)
+            return
+        if self.terminal:
+            sys.stderr.write(f"\r{self._line(done, total)}   ")
+            sys.stderr.flush()
+            return
+        now = time.monotonic()
+        if self.last is None or now - self.last >= self.LINE_SECONDS:
+            if done < total or self.last is None:
+                self.last = now
+                sys.stderr.write(self._line(done, total) + "\n")
+                sys.stderr.flush()
 
     def close(self, done: bool) -> None:
         if self.bar is not None:
             self.bar.close()
-        elif self.tqdm is None:
+        elif self.terminal:
             sys.stderr.write("\n")
+            sys.stderr.flush()
+        elif done:
+            sys.stderr.write(self._line(int(self.total), self.total) + "\n")
             sys.stderr.flush()
 
 
@@ -231,19 +295,22 @@ def sweep(
     progress: Progress = False,
     samples: bool = True,
     cells: Optional[Tuple[int, int]] = None,
+    set: Overrides = None,
 ) -> SweepResult:
     """Runs a study: every cell of its grid x its Monte Carlo samples, in parallel.
 
     Args:
         config: the study (a path, a TOML string or a dict; see the module's doc).
         threads: worker threads (default: all cores). Results do not depend on it.
-        progress: True for a progress bar on stderr (tqdm's when installed), or a
+        progress: True for progress on stderr (tqdm's bar on a terminal when installed;
+            whole lines every 10 s and at the end when stderr is a file or a pipe), or a
             callable ``f(done_sample_steps, total_sample_steps)`` called about every
             0.1 s and once at the end with ``done == total``.
         samples: also return the samples table (one row per sample); False saves its
             memory.
         cells: ``(start, stop)`` to run only cells ``start <= cell < stop`` (a shard);
             default all. The rows keep their global cell index.
+        set: ``key=value`` overrides, as ``rollcli sweep --set`` (see :data:`Overrides`).
 
     Returns:
         A :class:`SweepResult` whose tables equal rollcli's CSV files for the same study.
@@ -278,6 +345,7 @@ def sweep(
             threads=_threads(threads),
             samples=bool(samples),
             progress=reporter,
+            set=_overrides(set),
         )
         run = json.loads(out["run"])
         if reporter is not None:
@@ -295,6 +363,8 @@ class Simulation:
 
     Attributes:
         cell, sample: which sample of the study.
+        gains, grid: the grid point that ran: the gain set's name and each axis' value
+            (the cell's, or what ``set`` made it).
         params: its fully resolved parameters (nested dict, as ``rollcli simulate``).
         metrics: its metrics (dict; None for an undefined time), equal to its row of
             the samples table and to ``rollcli simulate``'s JSON.
@@ -305,6 +375,8 @@ class Simulation:
 
     cell: int
     sample: int
+    gains: str
+    grid: dict[str, float]
     params: dict[str, Any]
     metrics: dict[str, Any]
     trajectory: Optional[dict[str, np.ndarray]]
@@ -323,15 +395,23 @@ def simulate(
     sample: int = 0,
     record: bool = True,
     every: Optional[int] = None,
+    set: Overrides = None,
 ) -> Simulation:
     """Replays sample ``sample`` of cell ``cell`` exactly, as ``rollcli simulate``.
+
+    With ``set``, a what-if: the same grid point (gain set and axis values) and the
+    sample's draws, with only what is set changed; overrides that would draw other
+    samples (``samples``, ``seed``, ``design``, ``basin``) or make a grid or a
+    distribution are refused with a :class:`ConfigError`.
 
     Args:
         config: the study (a path, a TOML string or a dict).
         cell: cell index (row of the summary).
         sample: sample index within the cell.
         record: also record the trajectory.
-        every: keep every n-th sample point (default: the study's output.record_every).
+        every: keep every n-th sample point (default: the study's output.record_every);
+            the run's last point (its end, or the capsize crossing) is always kept.
+        set: ``key=value`` overrides (see :data:`Overrides`).
 
     Raises:
         ConfigError: the study is invalid. ValueError: cell, sample or every out of range.
@@ -348,19 +428,25 @@ def simulate(
         if every < 1:
             raise ValueError(f"every = {every}: expected at least 1")
         every = int(every)
-    out = _rollpy.simulate(source, label, cell=int(cell), sample=int(sample), record=bool(record), every=every)
+    out = _rollpy.simulate(
+        source, label, cell=int(cell), sample=int(sample), record=bool(record), every=every,
+        set=_overrides(set),
+    )
     report = json.loads(out["report"])
     return Simulation(
         cell=report["cell"],
         sample=report["sample"],
+        gains=report["gains"],
+        grid=report["grid"],
         params=report["params"],
         metrics=report["metrics"],
         trajectory=out["trajectory"],
     )
 
 
-def validate(config: Config) -> dict[str, Any]:
-    """Checks a study without running it, as ``rollcli validate``.
+def validate(config: Config, *, set: Overrides = None) -> dict[str, Any]:
+    """Checks a study without running it, as ``rollcli validate`` (``set``: its
+    ``--set`` overrides).
 
     Returns:
         A dict with ``cells``, ``gain_sets``, ``axes`` (key and values of each grid
@@ -373,7 +459,7 @@ def validate(config: Config) -> dict[str, Any]:
         ConfigError: the study is invalid.
     """
     source, label = _source(config)
-    report: dict[str, Any] = json.loads(_rollpy.validate(source, label))
+    report: dict[str, Any] = json.loads(_rollpy.validate(source, label, set=_overrides(set)))
     return report
 
 
@@ -381,6 +467,12 @@ def validate(config: Config) -> dict[str, Any]:
 BATCH_KEYS: dict[str, str] = dict(_rollpy.BATCH_INPUTS)
 
 def _as_input(name: str, value: Any) -> np.ndarray:
+    if isinstance(value, np.ma.MaskedArray):
+        raise TypeError(
+            f"{name} is a masked array: run_batch would simulate the masked values too; "
+            f"pass {name}.compressed() (and the same for the other arrays) to drop them, "
+            f"or {name}.filled(x) to replace them"
+        )
     a = np.asarray(value)
     if a.dtype.kind not in "iuf":
         raise TypeError(
@@ -452,7 +544,7 @@ def run_batch(
         ``control_effort``, ``run_time``, ``final_alpha``, ``final_rate``.
 
     Raises:
-        TypeError: a parameter that is not real numbers.
+        TypeError: a parameter that is not real numbers, or a masked array.
         ValueError: shapes that do not broadcast or are not 1-D.
         ConfigError: a sample or setting outside the model's domain; the message names
             the sample index (attribute ``index``), the key and the expectation.

@@ -20,7 +20,7 @@ class ConfigError(ValueError):
     value: Any
     expected: Optional[str]
 
-def validate(config: Any, label: Optional[str] = None) -> str:
+def validate(config: Any, label: Optional[str] = None, *, set: list[str] = ...) -> str:
     """JSON report of a study's size (cells, samples, steps, memory)."""
 
 def sweep(
@@ -31,6 +31,7 @@ def sweep(
     threads: Optional[int] = None,
     samples: bool = True,
     progress: Optional[Any] = None,
+    set: list[str] = ...,
 ) -> dict[str, Any]:
     """Runs cells of a study: {"summary": columns, "samples": columns | None, "run": JSON}."""
 
@@ -42,6 +43,7 @@ def simulate(
     sample: int = 0,
     record: bool = True,
     every: Optional[int] = None,
+    set: list[str] = ...,
 ) -> dict[str, Any]:
     """Replays one sample: {"report": JSON, "trajectory": columns | None}."""
 

@@ -12,8 +12,8 @@ Axes other than the plotted ones are averaged over (the title says so) unless fi
 with ``fix={"actuator.omega_max": 31.4}``. :meth:`SweepPlots.grid` gives a heatmap's
 numbers without drawing.
 
-matplotlib is optional and imported only when a figure is drawn:
-``pip install "rollpy[plot]"``.
+matplotlib is optional and imported only when a figure is drawn: ``pip install
+matplotlib`` (or, in a rollstab checkout, ``pip install "./crates/rollpy[plot]"``).
 """
 
 from __future__ import annotations
@@ -76,7 +76,8 @@ def _pyplot() -> Any:
         import matplotlib.pyplot as plt
     except ImportError as e:
         raise ImportError(
-            "rollpy's plots need matplotlib: pip install \"rollpy[plot]\" (or pip install matplotlib)"
+            "rollpy's plots need matplotlib: pip install matplotlib "
+            "(or, in a rollstab checkout, pip install \"./crates/rollpy[plot]\")"
         ) from e
     return plt
 
@@ -323,7 +324,7 @@ class SweepPlots:
         ax.set_ylabel("fraction of samples settled by t" if samples is not None else "fraction of cells with p90 ≤ t")
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right")
-        what = self._describe(fix, (), verb="pooled over")
+        what = self._describe(fix, (), verb="pooled")
         ax.set_title("Settling-time distribution" + (f" — {what}" if what else ""), fontsize=10)
         return fig
 
