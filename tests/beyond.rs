@@ -159,7 +159,11 @@ fn a_delayed_command_arrives_exactly_its_delay_later() {
         &format!("{GAINS}[initial]\nalpha = 0.3\n"),
     ));
     let (_, t) = record(&s, 0, 0);
-    for n in 0..t.len() {
+    // The sample points n = 0..steps − 1 start a step; the last point is the end of the
+    // run (t = duration), where the command is the one held over the last step.
+    let last = t.len() - 1;
+    assert_eq!(t.u_cmd[last], t.u_cmd[last - 1], "held over the last step");
+    for n in 0..last {
         let want = if n < 20 {
             0.0
         } else {

@@ -26,13 +26,14 @@ fn controlled_unsaturated_trajectory_matches_closed_form_of_16_to_rk4_accuracy()
             let p = sample(beta, gains, w, ideal(), init);
             let osc = Oscillator::of(&p);
             let (m, tr) = support::record(&sim, &p, 1);
-            assert_eq!(tr.len() as u64, n_steps);
+            // Sample points n = 0..N−1, then the run's last point: the final state at N h.
+            assert_eq!(tr.len() as u64, n_steps + 1);
             assert!(!m.capsized && !m.diverged);
-            // Sample points n = 0..N−1 from the trajectory plus the final state at t = N h.
-            let mut points: Vec<(f64, f64, f64)> = (0..tr.len())
+            let points: Vec<(f64, f64, f64)> = (0..tr.len())
                 .map(|i| (tr.t[i], tr.alpha[i], tr.rate[i]))
                 .collect();
-            points.push((n_steps as f64 * dt, m.final_alpha, m.final_rate));
+            assert_eq!(points[n_steps as usize].1, m.final_alpha);
+            assert_eq!(points[n_steps as usize].2, m.final_rate);
             for (i, &(t, _, _)) in points.iter().enumerate() {
                 assert_eq!(t, i as f64 * dt, "sample point {i} is at n·dt");
             }
@@ -237,8 +238,9 @@ fn homoclinic_orbit_is_followed_and_keeps_the_saddle_energy() {
         let sim = settings(dt, 8.0);
         let (m, tr) = support::record(&sim, &p, 1);
         assert!(!m.capsized && !m.diverged, "{m:?}");
-        let mut xs: Vec<(f64, f64)> = (0..tr.len()).map(|i| (tr.alpha[i], tr.rate[i])).collect();
-        xs.push((m.final_alpha, m.final_rate));
+        // The sample points and the run's last point, the final state.
+        let xs: Vec<(f64, f64)> = (0..tr.len()).map(|i| (tr.alpha[i], tr.rate[i])).collect();
+        assert_eq!(xs.last(), Some(&(m.final_alpha, m.final_rate)));
         xs
     };
     let h = 0.01;
@@ -320,9 +322,9 @@ fn uncontrolled_escape_capsizes_at_the_time_a_direct_rk4_finds() {
     let tc = m.capsize_time.expect("capsize time");
     assert!(tc > 0.0 && tc <= duration, "{tc}");
     assert_eq!(m.run_time, tc);
-    assert!(
-        m.peak_abs_alpha <= 1.0,
-        "the crossing state is not a sample point"
+    assert_eq!(
+        m.peak_abs_alpha, 1.0,
+        "the peak of a capsize is its crossing value"
     );
     assert!(m.control_effort == 0.0 && m.peak_omega == 0.0);
 
@@ -336,7 +338,9 @@ fn uncontrolled_escape_capsizes_at_the_time_a_direct_rk4_finds() {
     let steps = sim.run_steps();
     let xs = reference_rk4(beta, |t| w.moment(t), (0.0, 0.0), dt, steps, 1.0);
     let n = xs.len() - 2; // crossing in step n: α_n ≤ 1 < α_{n+1}
-    assert_eq!(tr.len(), n + 1, "the kernel stops in the crossing step");
+    // Points 0..=n, then the interpolated crossing (t_c, threshold).
+    assert_eq!(tr.len(), n + 2, "the kernel stops in the crossing step");
+    assert_eq!((tr.t[n + 1], tr.alpha[n + 1]), (tc, 1.0));
     let (an, an1) = (xs[n].0, xs[n + 1].0);
     let t_ref = (n as f64 + (1.0 - an) / (an1 - an)) * dt;
     let mut dx: f64 = 0.0;

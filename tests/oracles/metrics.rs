@@ -266,11 +266,13 @@ fn saturation_episodes_and_fraction_match_a_count_on_the_trajectory() {
     p.estimate = wave(1.0, 3.0, 0.0, 0.0);
     let (m, tr) = support::record(&sim, &p, 1);
     assert!(!m.capsized);
-    let count = tr.saturated.iter().filter(|&&s| s).count();
-    let episodes = tr
-        .saturated
+    // The steps' starts: every point but the last, which is the end of the run.
+    let starts = &tr.saturated[..tr.len() - 1];
+    assert_eq!(starts.len() as u64, sim.run_steps());
+    let count = starts.iter().filter(|&&s| s).count();
+    let episodes = starts
         .iter()
-        .zip(std::iter::once(&false).chain(tr.saturated.iter()))
+        .zip(std::iter::once(&false).chain(starts.iter()))
         .filter(|&(&now, &before)| now && !before)
         .count();
     eprintln!("episodes {episodes}, saturated steps {count}");

@@ -235,8 +235,12 @@ proptest! {
         prop_assert!(traj.t.windows(2).all(|w| w[0] < w[1]));
         prop_assert!(traj.omega.iter().all(|&w| (0.0..=p.actuator.omega_max).contains(&w)));
         prop_assert_eq!(traj.alpha.first().copied(), Some(p.initial.alpha));
+        // The kept points n = 0, every, 2 every, ... < steps, then the run's last point.
+        if !m.diverged {
+            prop_assert_eq!(traj.t.last().copied(), Some(m.run_time));
+        }
         if !m.capsized && !m.diverged {
-            prop_assert_eq!(traj.len() as u64, steps.div_ceil(every));
+            prop_assert_eq!(traj.len() as u64, steps.div_ceil(every) + 1);
         }
     }
 }

@@ -244,8 +244,11 @@ impl<L: Lane> MetricsLanes<L> {
             .simd_min(one);
         let frac = crossing.select(caps & interpolable, one);
         self.stop_frac = frac.select(stopping, self.stop_frac);
-        // The step was counted whole in `actuation`: take back the part after t_c.
-        self.sat_steps -= (one - frac).select(saturated & caps, zero);
+        // The step was counted whole in `actuation`: count only its part before t_c. The
+        // whole steps are an exact integer k, and k + f rounds as the run's span n + f
+        // does, so that a run saturated throughout has a fraction of exactly 1 and a
+        // tiny f is not lost to cancellation (as 1 − (1 − f) would lose it).
+        self.sat_steps = (self.sat_steps - one + frac).select(saturated & caps, self.sat_steps);
         self.peak_abs = self.peak_abs.simd_max(threshold.select(caps, zero));
         // 6 ∫₀^f p(θ) dθ for the quadratic p through (0, a), (1/2, m2 / 2), (1, b).
         let [a, m2, b] = u_sq;
