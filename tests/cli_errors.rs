@@ -714,7 +714,7 @@ fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 fn sweeping_into_a_finished_sweep_is_refused_without_force_and_leaves_it_untouched() {
     let dir = small_study();
     let d = dir.path();
-    for (args, out) in [(&["-o", "out"][..], "out"), (&[][..], "study")] {
+    for (args, out) in [(&["-o", "out"][..], "out"), (&[][..], "runs/study")] {
         let mut first = vec!["sweep", "study.toml", "--quiet"];
         first.extend_from_slice(args);
         let o = rollcli(d, &first);

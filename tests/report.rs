@@ -485,7 +485,14 @@ fn report_leads_with_the_physics_marks_partial_averages_and_the_clipped_command(
     let o = report(dir.path(), &["s", "-o", "page.html", "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(dir.path().join("page.html")).expect("page");
-    let doc = roxmltree::Document::parse(&text).expect("well-formed");
+    let doc = roxmltree::Document::parse_with_options(
+        &text,
+        roxmltree::ParsingOptions {
+            allow_dtd: true,
+            ..Default::default()
+        },
+    )
+    .expect("well-formed");
 
     // The study section: the physical settings first and in the open (not in <details>),
     // the run's metadata after them.
@@ -525,7 +532,7 @@ fn report_leads_with_the_physics_marks_partial_averages_and_the_clipped_command(
         .map(text_of)
         .collect();
     assert!(
-        labels.iter().any(|l| l.ends_with('*')),
+        labels.iter().any(|l| l.trim().ends_with('*')),
         "no marked square: {labels:?}"
     );
     assert!(text_of(settling).contains("marked * is over the settled samples only"));

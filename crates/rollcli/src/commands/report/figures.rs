@@ -424,21 +424,32 @@ fn draw_heatmap<DB: DrawingBackend>(h: &Heatmap, area: &DrawingArea<DB, Shift>) 
     draw_colour_bar(&h.scale, &bar)
 }
 
-/// About `n` round tick values (1, 2 or 5 times a power of ten apart) within [lo, hi].
+/// About `n` round tick values (1, 2 or 5 times a power of ten apart) within [lo, hi],
+/// each the f64 nearest its decimal (0.6, not 3 × 0.2 = 0.6000000000000001).
 fn nice_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     let raw = (hi - lo) / n.max(1) as f64;
     if !(raw > 0.0) || !raw.is_finite() {
         return vec![lo];
     }
-    let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0]
+    let exp = raw.log10().floor() as i32;
+    let mag = 10f64.powi(exp);
+    let (m, step) = [1.0, 2.0, 5.0, 10.0]
         .into_iter()
-        .map(|m| m * mag)
-        .find(|&s| s >= raw)
-        .unwrap_or(10.0 * mag);
+        .map(|m| (m, m * mag))
+        .find(|&(_, s)| s >= raw)
+        .unwrap_or((10.0, 10.0 * mag));
+    // k m 10^exp from the integer k m: one correctly rounded product or quotient.
+    let value = |k: i64| {
+        let units = k as f64 * m;
+        if exp >= 0 {
+            units * 10f64.powi(exp)
+        } else {
+            units / 10f64.powi(-exp)
+        }
+    };
     let first = (lo / step).ceil() as i64;
     let last = (hi / step + 1e-9).floor() as i64;
-    (first..=last).map(|k| k as f64 * step).collect()
+    (first..=last).map(value).collect()
 }
 
 /// The colour bar: the gradient in a strip at the left of `area`, round ticks to its
