@@ -277,7 +277,7 @@ impl<L: Lane> MetricsLanes<L> {
         // The run in steps: to the end, to the crossing of a capsize, or through the
         // step of a divergence.
         let span = if stopped { stop_n + frac } else { steps as f64 };
-        let capsize_time = capsized.then(|| (stop_n + frac) * h);
+        let capsize_time = capsized.then_some((stop_n + frac) * h);
         let run_time = span * h;
         let inside_at_end = !stopped && self.inside.test(i);
         let entry = inside_at_end.then(|| {

@@ -428,7 +428,7 @@ fn draw_heatmap<DB: DrawingBackend>(h: &Heatmap, area: &DrawingArea<DB, Shift>) 
 /// each the f64 nearest its decimal (0.6, not 3 × 0.2 = 0.6000000000000001).
 fn nice_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     let raw = (hi - lo) / n.max(1) as f64;
-    if !(raw > 0.0) || !raw.is_finite() {
+    if raw.is_nan() || raw <= 0.0 || !raw.is_finite() {
         return vec![lo];
     }
     let exp = raw.log10().floor() as i32;
@@ -595,6 +595,9 @@ fn draw_lines<DB: DrawingBackend>(l: &Lines, area: &DrawingArea<DB, Shift>) -> D
 type Segments<DB> =
     ComposedElement<(i32, i32), DB, PathElement<(i32, i32)>, PathElement<(i32, i32)>>;
 
+/// Three composed legend segments: a legend's line sample.
+type LegendLine<DB> = ComposedElement<(i32, i32), DB, PathElement<(i32, i32)>, Segments<DB>>;
+
 /// A legend's line sample from x to x + 22 at height y in `style`: solid, or dashed as
 /// [`DashedLineSeries`] draws it (6 on, 4 off) when `dashed`, so that the legend shows
 /// the line as it is plotted.
@@ -602,7 +605,7 @@ fn legend_line<DB: DrawingBackend>(
     (x, y): (i32, i32),
     style: ShapeStyle,
     dashed: bool,
-) -> ComposedElement<(i32, i32), DB, PathElement<(i32, i32)>, Segments<DB>> {
+) -> LegendLine<DB> {
     let s = if dashed {
         [(0, 6), (10, 16), (20, 22)]
     } else {
