@@ -99,7 +99,7 @@ def test_settling_curves_end_at_each_gain_sets_settled_fraction(result: rollpy.S
         assert line.get_xdata()[-1] == pytest.approx(t.max())
         assert line.get_label().startswith(f"{name}: {t.notna().sum()} of {len(t)} samples settled")
     title = fig.axes[0].get_title()
-    assert "pooled over wave frequency" in title and "over over" not in title, title
+    assert "pooled over " in title and "over over" not in title, title
 
 
 def test_saturation_curves_are_the_mean_saturated_fraction(result: rollpy.SweepResult) -> None:

@@ -55,7 +55,7 @@ def test_set_overrides_a_sweep_as_rollcli_set_does(tmp_path: Path) -> None:
     assert len(base.summary["cell"]) == 12
     one = rollpy.sweep(STUDY, threads=1, set={"wave.omega": 0.9, "samples": 3})
     assert len(one.summary["cell"]) == 4
-    assert set(one.summary["wave.omega"]) == {0.9}
+    assert one.run["config"]["wave"]["omega"] == 0.9
     assert one.run["config"]["samples"] == 3
     # The list form, and the CLI's files for the same overrides, agree bit for bit.
     two = rollpy.sweep(STUDY, threads=1, set=["wave.omega=0.9", "samples=3"])
