@@ -448,8 +448,7 @@ fn set_with_an_unknown_key_is_refused_naming_the_key() {
             &[cmd, "study.toml", "--set", "wave.colour=1"],
             2,
             &[
-                "after --set",
-                "unknown field `colour`",
+                "--set wave.colour=1: unknown field `colour`",
                 "`amplitude`, `omega`",
             ],
         );
@@ -457,7 +456,26 @@ fn set_with_an_unknown_key_is_refused_naming_the_key() {
             dir.path(),
             &[cmd, "study.toml", "--set", "nosuch=1"],
             2,
-            &["after --set", "unknown field `nosuch`", "`seed`, `samples`"],
+            &[
+                "--set nosuch=1: unknown field `nosuch`",
+                "`seed`, `samples`",
+            ],
+        );
+        // Among several, the one that brings the error.
+        refused(
+            dir.path(),
+            &[
+                cmd,
+                "study.toml",
+                "--set",
+                "samples=3",
+                "--set",
+                "wave.colour=1",
+                "--set",
+                "sim.dt=0.01",
+            ],
+            2,
+            &["--set wave.colour=1: unknown field `colour`"],
         );
     }
 }
@@ -532,11 +550,7 @@ fn set_with_a_value_of_the_wrong_type_is_refused_naming_key_and_type() {
         dir.path(),
         &["sweep", "study.toml", "--set", "samples=\"12\""],
         2,
-        &[
-            "after --set",
-            "invalid type: string \"12\", expected u64",
-            "samples",
-        ],
+        &["--set samples=\"12\": invalid type: string \"12\", expected u64"],
     );
 }
 

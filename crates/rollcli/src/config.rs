@@ -99,14 +99,14 @@ pub fn parse(text: &str, path: &Path, overrides: &[String]) -> Result<StudySpec,
     }
     // Check the text as a whole first (emptiness, line and column), then override.
     studyfile::spec_from_text(text, "file").map_err(parse_err)?;
-    let mut table = studyfile::table_from_text(text).map_err(parse_err)?;
-    for arg in overrides {
-        studyfile::apply_override(&mut table, arg).map_err(|message| ConfigError::Override {
-            arg: arg.clone(),
-            message,
-        })?;
-    }
-    studyfile::spec_from_table(table).map_err(|e| parse_err(format!("after --set: {e}")))
+    let table = studyfile::table_from_text(text).map_err(parse_err)?;
+    studyfile::spec_with_overrides(table, overrides).map_err(|(arg, message)| {
+        if arg.is_empty() {
+            parse_err(format!("after --set: {message}"))
+        } else {
+            ConfigError::Override { arg, message }
+        }
+    })
 }
 
 #[cfg(test)]

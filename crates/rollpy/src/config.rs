@@ -113,7 +113,7 @@ pub fn load_spec(
 ) -> PyResult<StudySpec> {
     let pre = prefix(label);
     let parse = |message: String| config_error(py, format!("{pre}{message}"), None, None, None);
-    let mut table = if let Ok(text) = config.cast::<PyString>() {
+    let table = if let Ok(text) = config.cast::<PyString>() {
         let text = text.to_cow()?;
         let what = if label.is_some() { "file" } else { "study" };
         // Checked as a whole first (emptiness, line and column).
@@ -130,14 +130,15 @@ pub fn load_spec(
             config.get_type().name()?
         )));
     };
-    for arg in sets {
-        studyfile::apply_override(&mut table, arg).map_err(|message| {
+    studyfile::spec_with_overrides(table, sets).map_err(|(arg, message)| {
+        if arg.is_empty() {
+            let after = if sets.is_empty() { "" } else { "after set: " };
+            parse(format!("{after}{message}"))
+        } else {
             let key = arg.split_once('=').map(|(k, _)| k.trim().to_string());
             config_error(py, format!("set {arg}: {message}"), key, None, None)
-        })?;
-    }
-    let after = if sets.is_empty() { "" } else { "after set: " };
-    studyfile::spec_from_table(table).map_err(|m| parse(format!("{after}{m}")))
+        }
+    })
 }
 
 fn to_table(dict: &Bound<'_, PyDict>, path: &str) -> PyResult<toml::Table> {

@@ -27,6 +27,40 @@ pub fn spec_from_table(table: toml::Table) -> Result<StudySpec, String> {
         .map_err(|e| e.to_string().trim_end().to_string())
 }
 
+/// Applies `overrides` (each `key=value`, see [`apply_override`]) to `table` in order and
+/// reads the study. Errors: `(arg, message)`, where `arg` is the override that does not
+/// apply, or the first one after which the table gives the final error (e.g. an unknown
+/// key such as `wave.colour=1`); `arg` is empty when the table gives that error without
+/// any override.
+pub fn spec_with_overrides(
+    mut table: toml::Table,
+    overrides: &[String],
+) -> Result<StudySpec, (String, String)> {
+    let base = table.clone();
+    for arg in overrides {
+        apply_override(&mut table, arg).map_err(|m| (arg.clone(), m))?;
+    }
+    let message = match spec_from_table(table) {
+        Ok(spec) => return Ok(spec),
+        Err(message) => message,
+    };
+    // Which override brought the error: replay them and find the first after which the
+    // table fails with the same message (the table as written may fail otherwise, e.g.
+    // for a key an override supplies).
+    let mut partial = base;
+    if spec_from_table(partial.clone()).err().as_ref() == Some(&message) {
+        return Err((String::new(), message));
+    }
+    for arg in overrides {
+        // Each of them applied above, in this order, so it applies here.
+        apply_override(&mut partial, arg).map_err(|m| (arg.clone(), m))?;
+        if spec_from_table(partial.clone()).err().as_ref() == Some(&message) {
+            return Err((arg.clone(), message));
+        }
+    }
+    Err((String::new(), message))
+}
+
 /// Parses study text as a table (for overrides); errors as in [`spec_from_text`].
 pub fn table_from_text(text: &str) -> Result<toml::Table, String> {
     toml::from_str(text).map_err(|e| e.to_string().trim_end().to_string())
@@ -144,9 +178,14 @@ pub fn what_if(
                 ),
             ));
         }
-        apply_override(&mut table, arg).map_err(|m| (arg.clone(), m))?;
     }
-    let spec = spec_from_table(table).map_err(|m| general(format!("after --set: {m}")))?;
+    let spec = spec_with_overrides(table, overrides).map_err(|(arg, m)| {
+        if arg.is_empty() {
+            general(format!("after --set: {m}"))
+        } else {
+            (arg, m)
+        }
+    })?;
     let gains_before: Vec<&str> = base.gain_sets().iter().map(|g| g.name.as_str()).collect();
     let study = crate::Study::new(spec).map_err(|e| general(e.to_string()))?;
     let gains_after: Vec<&str> = study.gain_sets().iter().map(|g| g.name.as_str()).collect();
@@ -188,4 +227,65 @@ pub fn what_if(
         params,
         point,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = r#"
+samples = 4
+[sim]
+dt = 0.001
+duration = 1.0
+[plant]
+beta = 0.5
+[wave]
+amplitude = 1.0
+omega = 10.0
+[actuator]
+mass = 15
+arm = 3
+eccentricity = 1
+omega_max = 0.15
+[[gains]]
+name = "paper"
+k1 = 2
+k2 = 3
+"#;
+
+    fn with(text: &str, sets: &[&str]) -> Result<StudySpec, (String, String)> {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        spec_with_overrides(table_from_text(text).unwrap(), &sets)
+    }
+
+    #[test]
+    fn the_override_that_brings_an_unknown_key_is_named() {
+        let (arg, m) = with(BASE, &["samples=3", "wave.colour=1", "sim.dt=0.01"]).unwrap_err();
+        assert_eq!(arg, "wave.colour=1");
+        assert!(m.contains("unknown field `colour`"), "{m}");
+        let (arg, m) = with(BASE, &["samples=\"3\""]).unwrap_err();
+        assert_eq!(arg, "samples=\"3\"");
+        assert!(m.contains("invalid type"), "{m}");
+    }
+
+    #[test]
+    fn an_override_that_supplies_a_missing_key_is_not_blamed() {
+        let without_samples = BASE.replacen("samples = 4", "", 1);
+        assert!(with(&without_samples, &["samples=3"]).is_ok());
+        let (arg, _) = with(&without_samples, &["samples=3", "plant.colour=1"]).unwrap_err();
+        assert_eq!(arg, "plant.colour=1");
+        // The table as written fails with the final error: no override is to blame.
+        let (arg, m) = with(&without_samples, &["sim.dt=0.01"]).unwrap_err();
+        assert_eq!(arg, "");
+        assert!(m.contains("missing field `samples`"), "{m}");
+    }
+
+    #[test]
+    fn an_override_that_does_not_apply_is_named() {
+        let (arg, m) = with(BASE, &["gains.3.k1=1"]).unwrap_err();
+        assert_eq!(arg, "gains.3.k1=1");
+        assert!(m.contains("no index 3"), "{m}");
+        assert!(with(BASE, &["wave.omega=0.8"]).is_ok());
+    }
 }
