@@ -276,7 +276,9 @@ def test_simulate_equals_rollcli_simulate(study_file: Path, result: rollpy.Sweep
             check=True, capture_output=True, text=True,
         ).stdout
         sim = rollpy.simulate(study_file, cell=cell, sample=sample, every=3)
-        assert {"cell": sim.cell, "sample": sim.sample, "params": sim.params, "metrics": sim.metrics} == json.loads(out)
+        # Every field rollcli prints, the grid point that ran included.
+        assert {"cell": sim.cell, "sample": sim.sample, "gains": sim.gains, "grid": sim.grid, "set": sim.set,
+                "params": sim.params, "metrics": sim.metrics} == json.loads(out)
         assert sim.trajectory is not None
         traj = read_csv(csv)
         assert list(sim.trajectory) == list(traj.columns)

@@ -72,9 +72,25 @@ def test_set_overrides_a_sweep_as_rollcli_set_does(tmp_path: Path) -> None:
         rollpy.sweep(STUDY, set=["wave.colour=1"])
 
 
-def test_the_runs_resolved_study_says_whether_samples_were_kept() -> None:
-    assert rollpy.sweep(STUDY, threads=1, samples=False).run["config"]["output"]["samples"] is False
-    assert rollpy.sweep(STUDY, threads=1, samples=True).run["config"]["output"]["samples"] is True
+def test_the_runs_resolved_study_says_whether_samples_were_kept(tmp_path: Path) -> None:
+    without = rollpy.sweep(STUDY, threads=1, samples=False, set={"samples": 3})
+    with_samples = rollpy.sweep(STUDY, threads=1, samples=True, set={"samples": 3})
+    assert without.run["config"]["output"]["samples"] is False
+    assert with_samples.run["config"]["output"]["samples"] is True
+    assert without.run["config_hash"] != with_samples.run["config_hash"]
+    # validate resolves as sweep does with the same samples=.
+    for run, samples in ((without.run, False), (with_samples.run, True)):
+        v = rollpy.validate(STUDY, set={"samples": 3}, samples=samples)
+        assert v["config"] == run["config"] and v["config_hash"] == run["config_hash"]
+    # samples=False is rollcli sweep without --samples (the study does not ask for them).
+    (tmp_path / "s.toml").write_text(STUDY)
+    subprocess.run(
+        [str(find_rollcli()), "sweep", str(tmp_path / "s.toml"), "-o", str(tmp_path / "o"),
+         "--quiet", "--set", "samples=3"],
+        check=True,
+    )
+    run = json.loads((tmp_path / "o" / "run.json").read_text())
+    assert run["config"] == without.run["config"] and run["config_hash"] == without.run["config_hash"]
 
 
 def test_validate_takes_set() -> None:

@@ -136,16 +136,20 @@ fn check_memory(
 }
 
 /// Parses and validates a study (TOML text or a dict) and returns a JSON report of its
-/// size: cells, axes, samples, steps, sample-steps and the memory a sweep needs.
+/// size: cells, axes, samples, steps, sample-steps and the memory a sweep needs. The
+/// resolved study (and its hash) has `output.samples` as `samples` says, as [`sweep`]'s.
 #[pyfunction]
-#[pyo3(signature = (config, label=None, *, set=Vec::new()))]
+#[pyo3(signature = (config, label=None, *, set=Vec::new(), samples=true))]
 fn validate(
     py: Python<'_>,
     config: &Bound<'_, PyAny>,
     label: Option<&str>,
     set: Vec<String>,
+    samples: bool,
 ) -> PyResult<String> {
-    let study = config::load_with(py, config, label, &set, |_| {})?;
+    let study = config::load_with(py, config, label, &set, |spec| {
+        spec.output.samples = samples;
+    })?;
     let spec = study.spec();
     check_memory(py, &study, label, spec.output.trajectories)?;
     let mem = memory_estimate(&study, DEFAULT_SAMPLES_IN_FLIGHT, spec.output.trajectories);
@@ -287,7 +291,8 @@ fn sweep<'py>(
 }
 
 /// Replays sample `sample` of cell `cell`, as `rollcli simulate`. Returns a dict with
-/// `report` (JSON text of {cell, sample, params, metrics}, the CLI's output) and
+/// `report` (JSON text of {cell, sample, gains, grid, set, params, metrics}, the CLI's
+/// output) and
 /// `trajectory` (dict of numpy arrays, every `every`-th point and the last; None unless
 /// `record`). With `set`, a what-if ([`rollcore::studyfile::what_if`]): the sample's grid
 /// point and draws, with only what is set changed.

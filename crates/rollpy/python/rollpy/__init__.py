@@ -307,7 +307,10 @@ def sweep(
             callable ``f(done_sample_steps, total_sample_steps)`` called about every
             0.1 s and once at the end with ``done == total``.
         samples: also return the samples table (one row per sample); False saves its
-            memory.
+            memory. The run's resolved study (``run["config"]``) has ``output.samples``
+            as this says, so its ``config_hash`` equals that of ``rollcli sweep`` with
+            ``--samples`` (True) or without it on a study that does not ask for samples
+            (False).
         cells: ``(start, stop)`` to run only cells ``start <= cell < stop`` (a shard);
             default all. The rows keep their global cell index.
         set: ``key=value`` overrides, as ``rollcli sweep --set`` (see :data:`Overrides`).
@@ -365,6 +368,8 @@ class Simulation:
         cell, sample: which sample of the study.
         gains, grid: the grid point that ran: the gain set's name and each axis' value
             (the cell's, or what ``set`` made it).
+        set: the ``key=value`` overrides of this what-if, in order (empty for a plain
+            replay).
         params: its fully resolved parameters (nested dict, as ``rollcli simulate``).
         metrics: its metrics (dict; None for an undefined time), equal to its row of
             the samples table and to ``rollcli simulate``'s JSON.
@@ -377,6 +382,7 @@ class Simulation:
     sample: int
     gains: str
     grid: dict[str, float]
+    set: list[str]
     params: dict[str, Any]
     metrics: dict[str, Any]
     trajectory: Optional[dict[str, np.ndarray]]
@@ -438,15 +444,17 @@ def simulate(
         sample=report["sample"],
         gains=report["gains"],
         grid=report["grid"],
+        set=report["set"],
         params=report["params"],
         metrics=report["metrics"],
         trajectory=out["trajectory"],
     )
 
 
-def validate(config: Config, *, set: Overrides = None) -> dict[str, Any]:
+def validate(config: Config, *, set: Overrides = None, samples: bool = True) -> dict[str, Any]:
     """Checks a study without running it, as ``rollcli validate`` (``set``: its
-    ``--set`` overrides).
+    ``--set`` overrides). ``samples`` is :func:`sweep`'s: the resolved study and its
+    hash are those of ``sweep(config, set=set, samples=samples)``.
 
     Returns:
         A dict with ``cells``, ``gain_sets``, ``axes`` (key and values of each grid
@@ -459,7 +467,7 @@ def validate(config: Config, *, set: Overrides = None) -> dict[str, Any]:
         ConfigError: the study is invalid.
     """
     source, label = _source(config)
-    report: dict[str, Any] = json.loads(_rollpy.validate(source, label, set=_overrides(set)))
+    report: dict[str, Any] = json.loads(_rollpy.validate(source, label, set=_overrides(set), samples=bool(samples)))
     return report
 
 

@@ -20,7 +20,7 @@ class ConfigError(ValueError):
     value: Any
     expected: Optional[str]
 
-def validate(config: Any, label: Optional[str] = None, *, set: list[str] = ...) -> str:
+def validate(config: Any, label: Optional[str] = None, *, set: list[str] = ..., samples: bool = True) -> str:
     """JSON report of a study's size (cells, samples, steps, memory)."""
 
 def sweep(
