@@ -217,10 +217,13 @@ def test_every_series_is_the_replay_bit_for_bit(sweep):
         worst = int(row["worst_sample"])
         metrics, points = replay(study, tmp, cell, worst, RECORD_EVERY)
         assert points, f"cell {cell}: the replay recorded nothing"
-        # Recorded at n = 0, K, 2K, ... of the replay's run.
-        assert [bits(float(p["t"])) for p in points] == [
-            bits(float(q["t"])) for q in replay(study, tmp, cell, worst, 1)[1][::RECORD_EVERY]
-        ]
+        # Recorded at n = 0, K, 2K, ... of the replay's run, and at its last point (the
+        # end, or the capsize crossing) when that is not one of them.
+        every_point = replay(study, tmp, cell, worst, 1)[1]
+        kept = every_point[::RECORD_EVERY]
+        if (len(every_point) - 1) % RECORD_EVERY != 0:
+            kept.append(every_point[-1])
+        assert [bits(float(p["t"])) for p in points] == [bits(float(q["t"])) for q in kept]
         for stream, fields in STREAMS.items():
             messages = channels[f"/cell/{cell}/{stream}"]["messages"]
             assert len(messages) == len(points), (cell, stream, len(messages), len(points))

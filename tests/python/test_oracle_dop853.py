@@ -7,7 +7,8 @@ u = clip(u_cmd, ±u_max), u_max = 2 m |A| B ω_max² / torque_scale (13), (18)�
 integrated by scipy's DOP853 (rtol = atol = 1e-13), with events for the capsize crossing
 α = 1 and for the switches of the saturation. Every run is replayed with
 `rollcli simulate --cell C --sample 0 --csv F --every 1`, whose CSV holds every sample
-point n = 0, 1, ... and whose printed JSON holds the metrics.
+point n = 0, 1, ... (and, for a capsize, a last row at the interpolated crossing, checked
+on its own) and whose printed JSON holds the metrics.
 
 Three regimes:
 
@@ -225,8 +226,11 @@ class Reference:
 class Run:
     metrics: dict
     t: np.ndarray
-    cols: dict  # column name -> np.ndarray (saturated: bool)
+    cols: dict  # column name -> np.ndarray (saturated: bool), at the sample points t_n = n h
     dt: float
+    # A capsized run's CSV ends with the interpolated crossing (t = capsize_time, α = the
+    # threshold, the other columns linear within the step), not a sample point: kept here.
+    crossing: Optional[dict] = None
 
 
 def run_simulate(study: Path, tmp: Path, cell: int, dt: float) -> Run:
@@ -240,7 +244,12 @@ def run_simulate(study: Path, tmp: Path, cell: int, dt: float) -> Run:
         rows = list(csv.DictReader(f))
     cols = {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k != "saturated"}
     cols["saturated"] = np.array([r["saturated"] == "true" for r in rows])
-    return Run(json.loads(proc.stdout)["metrics"], cols["t"], cols, dt)
+    metrics = json.loads(proc.stdout)["metrics"]
+    crossing = None
+    if metrics["capsized"]:
+        crossing = {k: v[-1] for k, v in cols.items()}
+        cols = {k: v[:-1] for k, v in cols.items()}
+    return Run(metrics, cols["t"], cols, dt, crossing)
 
 
 def study_text(case_axes: str, law_block: str, duration: float, alpha0: float) -> str:
@@ -294,7 +303,14 @@ def check_columns_follow_the_model(run: Run, case: Case) -> None:
         u_cmd = -estimate - case.k1 * r - a * a - case.k2 * a
         scale = np.abs(estimate) + np.abs(case.k1 * r) + a * a + np.abs(case.k2 * a)
         dev = np.abs(run.cols["u_cmd"] - u_cmd)
-        assert (dev <= 8 * EPS * scale + est_bound).all(), f"u_cmd is not law (15): off by {dev.max():.3g}"
+        bound = 8 * EPS * scale + est_bound
+        if run.crossing is None and len(t) >= 2:
+            # The row at the end of the run holds the command of the last RK4 stage: law
+            # (15) at x4 = x_n + h k3, t_{n+1} (rollcli's EndLanes), not at the final state.
+            end_cmd, end_bound = last_stage_command(run, case)
+            dev[-1] = abs(run.cols["u_cmd"][-1] - end_cmd)
+            bound[-1] = end_bound + np.broadcast_to(est_bound, dev.shape)[-1]
+        assert (dev <= bound).all(), f"u_cmd is not law (15): off by {dev.max():.3g}"
     cmd = run.cols["u_cmd"]
     saturated = np.abs(cmd) > U_MAX * (1 + 4 * EPS)
     unsaturated = np.abs(cmd) < U_MAX * (1 - 4 * EPS)
@@ -305,6 +321,40 @@ def check_columns_follow_the_model(run: Run, case: Case) -> None:
     omega = np.minimum(np.sqrt(np.abs(cmd) / K_T), OMEGA_MAX)  # (20), clamped
     assert np.allclose(run.cols["omega"], omega, rtol=4 * EPS, atol=0), "ω is not (20)"
     assert (run.cols["sign_a"] == np.where(cmd >= 0, 1.0, -1.0)).all(), "sgn A is not (19)"
+
+
+def last_stage_command(run: Run, case: Case) -> tuple[float, float]:
+    """Law (15) at the last RK4 stage of the run's last step, recomputed from the row
+    before it, and a bound on its rounding: the stages k1..k3 each carry a relative
+    error of a few ulps of the sum of the plant's terms A, and rollcli's rotated-sine
+    wave (and, with exact knowledge, its estimate) is off the exact sine by up to
+    W = F (4·1024 + |Ω t + φ| + 4) ε (the moment column's bound), so each stage's
+    acceleration by up to 2 W; x4 = x_n + h k3 is then within
+    δ = 16 ε (|x_n| + h A) + 4 h W of rollcli's (two roundings, and the stage chain,
+    whose factors h/2 |∂f/∂x| are below 1 here, at most doubles a stage's error), which
+    moves the law by at most (k1 + 2|α4| + k2) δ, on top of its own 8 ε of its terms.
+    The feed-forward at the end is, with exact knowledge, rollcli's own moment there
+    (the row's moment column), as for every other row."""
+    h = run.dt
+    t_n = run.t[-2]
+    x = np.array([run.cols["alpha"][-2], run.cols["rate"][-2]])
+
+    def f(t: float, y: np.ndarray) -> tuple[np.ndarray, float]:
+        u = float(np.clip(case.u_cmd(t, y[0], y[1]), -U_MAX, U_MAX))
+        terms = abs(case.beta * y[1]) + abs(y[0]) + y[0] ** 2 + abs(case.wave(t)) + abs(u)
+        return np.array([y[1], case.accel(t, y[0], y[1], u)]), terms
+
+    k1, a1 = f(t_n, x)
+    k2, a2 = f(t_n + h / 2, x + h / 2 * k1)
+    k3, a3 = f(t_n + h / 2, x + h / 2 * k2)
+    x4 = x + h * k3
+    t_end = run.t[-1]
+    estimate = run.cols["moment"][-1] if case.est_amplitude is None else case.estimate(t_end)
+    cmd = float(-estimate - case.k1 * x4[1] - x4[0] ** 2 - case.k2 * x4[0])
+    wave_err = case.amplitude * (4 * 1024 + abs(case.omega * t_end + case.phase) + 4) * EPS
+    delta = 16 * EPS * (np.abs(x).max() + h * max(a1, a2, a3)) + 4 * h * wave_err
+    scale = abs(estimate) + abs(case.k1 * x4[1]) + x4[0] ** 2 + abs(case.k2 * x4[0])
+    return cmd, 8 * EPS * scale + (case.k1 + 2 * abs(x4[0]) + case.k2) * delta
 
 
 def check_fourth_order(coarse: Run, fine: Run, ref: Reference, loose: Reference, what: str) -> None:
@@ -397,6 +447,16 @@ def test_uncontrolled_capsize_flag_and_time_match_the_oracle(off_runs):
             assert abs(m["capsize_time"] - tc) <= bound_exact, (
                 f"{what}: capsize at {m['capsize_time']!r}, exact {tc!r}, bound {bound_exact:.3g}")
             assert m["run_time"] == m["capsize_time"]
+            # The CSV's last row is that crossing: t_c, α = the threshold, and the moment
+            # linear between the step's ends, off the true one by at most h²/8 max|moment''|
+            # (= F Ω² here, no ramp), plus its rounding (the bound of the sample points).
+            c = run.crossing
+            assert c is not None and c["t"] == m["capsize_time"] and c["alpha"] == THRESHOLD, what
+            arg = abs(case.omega * c["t"] + case.phase)
+            lin = h * h / 8 * case.amplitude * case.omega**2
+            rnd = case.amplitude * (4 * 1024 + arg + 4) * EPS
+            assert abs(c["moment"] - case.wave(np.array([c["t"]]))[0]) <= lin + rnd, what
+            assert c["u_cmd"] == 0.0 and c["u"] == 0.0
 
 
 def test_uncontrolled_metrics_match_the_oracle(off_runs):
@@ -408,18 +468,31 @@ def test_uncontrolled_metrics_match_the_oracle(off_runs):
             worst = 1.1 * np.abs(e[0]).max()  # one more step of growth for the last point
             alpha = run.cols["alpha"]
             if m["capsized"]:
-                points = ref(run.t)[0]  # the points 0..n before the crossing
+                c = run.crossing
+                assert c is not None
+                # final_alpha, final_rate: the last sample point's state, before the crossing.
                 assert m["final_alpha"] == alpha[-1] and m["final_rate"] == run.cols["rate"][-1]
+                # The oracle at the points 0..n before the crossing, and the crossing.
+                points = np.append(ref(run.t)[0], THRESHOLD)
+                alpha = np.append(alpha, c["alpha"])
+                # The trapezoid rule on them, the last part of a step (t_n to t_c) on
+                # its chord, as rollcli integrates: the same rule on values within
+                # `worst` of rollcli's moves the RMS by at most `worst`.
+                sq = points**2
+                t_n, t_c = run.t[-1], m["capsize_time"]
+                integral = h * (math.fsum(sq[:-1]) - 0.5 * (sq[0] + sq[-2])) + 0.5 * (t_c - t_n) * (sq[-2] + sq[-1])
+                rms_ref = math.sqrt(integral / t_c)
             else:
                 steps = round(OFF_T / h)
                 points = ref(np.arange(steps + 1) * h)[0]  # 0..steps, the end included
+                assert run.t[-1] == OFF_T and len(run.t) == steps + 1, what
                 end = ref([OFF_T])[:2, 0]
-                assert abs(m["final_alpha"] - end[0]) <= worst, what
+                assert m["final_alpha"] == alpha[-1] and abs(m["final_alpha"] - end[0]) <= worst, what
                 assert abs(m["final_rate"] - end[1]) <= 1.1 * np.abs(e[1]).max(), what
-                alpha = np.append(alpha, m["final_alpha"])
+                sq = points**2
+                rms_ref = math.sqrt(h * (math.fsum(sq) - 0.5 * (sq[0] + sq[-1])) / OFF_T)
             assert m["peak_abs_alpha"] == np.abs(alpha).max(), what
             assert abs(m["peak_abs_alpha"] - np.abs(points).max()) <= worst, what
-            rms_ref = math.sqrt(math.fsum(points**2) / len(points))
             assert abs(m["rms_alpha"] - rms_ref) <= worst, what
             assert m["saturated_fraction"] == 0.0 and m["saturation_episodes"] == 0
             assert m["control_effort"] == 0.0 and m["peak_omega"] == 0.0
