@@ -35,7 +35,8 @@ fn sweep_writes_summary_samples_run_and_trajectories() {
     let dir = tempfile::tempdir().expect("tmp");
     write_config(dir.path(), SMALL);
     ok(&rollcli(dir.path(), &["sweep", "study.toml", "--quiet"]));
-    let out = dir.path().join("study");
+    // Without -o: runs/ and the study's name.
+    let out = dir.path().join("runs").join("study");
     for f in [
         "summary.csv",
         "samples.csv",
@@ -112,15 +113,15 @@ fn summary_statistics_are_recomputed_exactly_from_samples_csv() {
         assert_eq!(f(&s[sc("settled_fraction")]), Some(settle.len() as f64 / n));
         let mean = settle.iter().fold((0.0, 0.0), |(a, k), x| (a + x, k + 1.0));
         assert_eq!(
-            f(&s[sc("settling_mean")]),
+            f(&s[sc("settling_time_mean")]),
             (mean.1 > 0.0).then(|| mean.0 / mean.1)
         );
         settle.sort_by(f64::total_cmp);
         for (col, q) in [
-            ("settling_p50", 0.5),
-            ("settling_p90", 0.9),
-            ("settling_p99", 0.99),
-            ("settling_max", 1.0),
+            ("settling_time_p50", 0.5),
+            ("settling_time_p90", 0.9),
+            ("settling_time_p99", 0.99),
+            ("settling_time_max", 1.0),
         ] {
             assert_eq!(f(&s[sc(col)]), q7(&settle, q), "{col}");
         }
@@ -234,6 +235,13 @@ fn simulate_replays_a_sample_exactly() {
         }
         let (th, trows) = read_csv(&dir.path().join("traj.csv"));
         assert_eq!(&th[..3], ["t", "alpha", "rate"]);
+        // The last row is the run's end: t = duration, or the capsize crossing.
+        let last = trows.last().expect("rows");
+        assert_eq!(
+            f(&last[0]),
+            m["run_time"].as_f64(),
+            "the trajectory ends the run"
+        );
         assert_eq!(
             f(&trows[0][1]),
             f(&get("initial.alpha")),
@@ -442,5 +450,104 @@ fn every_example_validates_and_sweeps_quickly_with_the_columns_of_its_options() 
             assert!(safe.iter().all(fraction), "{name}: {safe:?}");
         }
         eprintln!("{name}: {} cells in {took:.2?}", rows.len());
+    }
+}
+
+#[test]
+fn run_json_holds_every_flag_and_set_that_shaped_the_run() {
+    // The file asks for samples.csv and the MCAP; --set turns both off, --samples turns
+    // samples.csv back on: run.json's resolved study must say what was written.
+    let dir = tempfile::tempdir().expect("tmp");
+    write_config(dir.path(), SMALL);
+    ok(&rollcli(
+        dir.path(),
+        &[
+            "sweep",
+            "study.toml",
+            "-o",
+            "out",
+            "--quiet",
+            "--set",
+            "output.samples=false",
+            "--set",
+            "output.trajectories=false",
+            "--set",
+            "samples=4",
+            "--samples",
+        ],
+    ));
+    let out = dir.path().join("out");
+    assert!(out.join("samples.csv").is_file());
+    assert!(!out.join("trajectories.mcap").exists());
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).expect("run.json"))
+            .expect("JSON");
+    let config = &run["config"];
+    assert_eq!(config["output"]["samples"], true, "{config}");
+    assert_eq!(config["output"]["trajectories"], false, "{config}");
+    assert_eq!(config["samples"], 4);
+    // The resolved study is the run's identity: it rebuilds to the same hash.
+    let spec: rollcore::StudySpec = serde_json::from_value(config.clone()).expect("a study");
+    let study = rollcore::Study::new(spec).expect("valid");
+    assert_eq!(run["config_hash"], study.config_hash());
+}
+
+#[test]
+fn a_what_if_on_a_replay_keeps_the_grid_point_and_draws_and_changes_only_what_is_set() {
+    let dir = tempfile::tempdir().expect("tmp");
+    write_config(dir.path(), SMALL);
+    let simulate = |cell: &str, sample: &str, sets: &[&str]| {
+        let mut args = vec!["simulate", "study.toml", "--cell", cell, "--sample", sample];
+        for s in sets {
+            args.extend(["--set", s]);
+        }
+        rollcli(dir.path(), &args)
+    };
+    let json = |o: &Output| -> serde_json::Value {
+        ok(o);
+        serde_json::from_slice(&o.stdout).expect("json on stdout")
+    };
+    // Cell 1 of SMALL: gains "paper", wave.amplitude 0.3; its sample 5 has drawn β, φ0, α0.
+    let replay = json(&simulate("1", "5", &[]));
+    assert_eq!(replay["gains"], "paper");
+    assert_eq!(replay["grid"]["wave.amplitude"], 0.3);
+    // Setting what the cell already has changes nothing, bit for bit.
+    let same = json(&simulate("1", "5", &["actuator.omega_max=0.08"]));
+    assert_eq!(same["params"], replay["params"]);
+    assert_eq!(same["metrics"], replay["metrics"]);
+    // Setting the grid axis keeps the gain set and the draws.
+    let what_if = json(&simulate("1", "5", &["wave.amplitude=0.1"]));
+    assert_eq!(what_if["gains"], "paper", "{what_if}");
+    assert_eq!(what_if["grid"]["wave.amplitude"], 0.1);
+    assert_eq!(what_if["set"][0], "wave.amplitude=0.1");
+    let (p, q) = (&what_if["params"], &replay["params"]);
+    assert_eq!(p["wave"]["amplitude"], 0.1);
+    assert_eq!(
+        p["estimate"]["amplitude"], 0.1,
+        "the estimate follows the wave"
+    );
+    for (a, b) in [
+        ("plant", "beta"),
+        ("wave", "phase"),
+        ("initial", "alpha"),
+        ("gains", "k1"),
+    ] {
+        assert_eq!(p[a][b], q[a][b], "{a}.{b} kept");
+    }
+    assert_ne!(what_if["metrics"], replay["metrics"]);
+    // What would draw other samples, or make a grid, is refused before any work.
+    for (set, says) in [
+        ("samples=5", "keeps the sample's draws"),
+        ("seed=3", "keeps the sample's draws"),
+        ("wave.omega=[1.0, 2.0]", "single values"),
+        (
+            "plant.beta={ dist = \"uniform\", low = 0.1, high = 0.2 }",
+            "single values",
+        ),
+    ] {
+        let o = simulate("1", "5", &[set]);
+        assert_eq!(o.status.code(), Some(2), "{set}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{set}: {err}");
     }
 }

@@ -255,7 +255,7 @@ fn check_case(case: &Case) -> Vec<String> {
             validate.stdout.lines().next().unwrap_or("")
         ));
     }
-    if sweep.stderr != validate.stderr {
+    if machine_state_masked(&sweep.stderr) != machine_state_masked(&validate.stderr) {
         problems.push("sweep and validate print different errors".into());
     }
     if !problems.is_empty() {
@@ -294,6 +294,19 @@ fn indent(s: &str) -> String {
         .map(|l| format!("      {l}"))
         .collect::<Vec<_>>()
         .join("\n")
+}
+
+/// `stderr` with the one thing two runs may see differently masked: the memory the machine
+/// has available at the time ("but only 22.6 GiB are available" in a memory error), which
+/// moves with whatever else runs.
+fn machine_state_masked(stderr: &str) -> String {
+    let (open, close) = ("but only ", " are available");
+    match (stderr.find(open), stderr.find(close)) {
+        (Some(a), Some(b)) if a + open.len() <= b => {
+            format!("{}{open}…{}", &stderr[..a], &stderr[b..])
+        }
+        _ => stderr.to_string(),
+    }
 }
 
 #[test]
@@ -457,8 +470,7 @@ fn set_with_an_unknown_key_is_refused_naming_the_key() {
             &[cmd, "study.toml", "--set", "wave.colour=1"],
             2,
             &[
-                "after --set",
-                "unknown field `colour`",
+                "--set wave.colour=1: unknown field `colour`",
                 "`amplitude`, `omega`",
             ],
         );
@@ -466,7 +478,26 @@ fn set_with_an_unknown_key_is_refused_naming_the_key() {
             dir.path(),
             &[cmd, "study.toml", "--set", "nosuch=1"],
             2,
-            &["after --set", "unknown field `nosuch`", "`seed`, `samples`"],
+            &[
+                "--set nosuch=1: unknown field `nosuch`",
+                "`seed`, `samples`",
+            ],
+        );
+        // Among several, the one that brings the error.
+        refused(
+            dir.path(),
+            &[
+                cmd,
+                "study.toml",
+                "--set",
+                "samples=3",
+                "--set",
+                "wave.colour=1",
+                "--set",
+                "sim.dt=0.01",
+            ],
+            2,
+            &["--set wave.colour=1: unknown field `colour`"],
         );
     }
 }
@@ -541,11 +572,7 @@ fn set_with_a_value_of_the_wrong_type_is_refused_naming_key_and_type() {
         dir.path(),
         &["sweep", "study.toml", "--set", "samples=\"12\""],
         2,
-        &[
-            "after --set",
-            "invalid type: string \"12\", expected u64",
-            "samples",
-        ],
+        &["--set samples=\"12\": invalid type: string \"12\", expected u64"],
     );
 }
 
@@ -727,7 +754,7 @@ fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 fn sweeping_into_a_finished_sweep_is_refused_without_force_and_leaves_it_untouched() {
     let dir = small_study();
     let d = dir.path();
-    for (args, out) in [(&["-o", "out"][..], "out"), (&[][..], "study")] {
+    for (args, out) in [(&["-o", "out"][..], "out"), (&[][..], "runs/study")] {
         let mut first = vec!["sweep", "study.toml", "--quiet"];
         first.extend_from_slice(args);
         let o = rollcli(d, &first);

@@ -12,7 +12,14 @@ use std::process::{Child, Output};
 
 use crate::support::{SMALL, read_csv, rollcli, signal, spawn, tree, wait_until, write_config};
 
-const FILES: [&str; 3] = ["summary.csv", "samples.csv", "trajectories.mcap"];
+const FILES: [&str; 6] = [
+    "summary.csv",
+    "samples.csv",
+    "summary.parquet",
+    "samples.parquet",
+    "columns.json",
+    "trajectories.mcap",
+];
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -284,7 +291,12 @@ fn force_removes_every_file_of_the_previous_run_and_run_json_lists_exactly_its_o
         ],
     ));
     let out = d.join("out");
-    for f in ["samples.csv", "trajectories.mcap", "report.html"] {
+    for f in [
+        "samples.csv",
+        "samples.parquet",
+        "trajectories.mcap",
+        "report.html",
+    ] {
         assert!(!out.join(f).exists(), "{f} of the previous run is left");
     }
     let files = run_json(&out)["files"].clone();
@@ -294,7 +306,7 @@ fn force_removes_every_file_of_the_previous_run_and_run_json_lists_exactly_its_o
         .iter()
         .map(|f| f["name"].as_str().expect("name"))
         .collect();
-    assert_eq!(names, ["summary.csv"]);
+    assert_eq!(names, ["summary.csv", "summary.parquet", "columns.json"]);
     // The hash is the file's SHA-256, as sha256sum prints it.
     use sha2::{Digest, Sha256};
     let bytes = std::fs::read(out.join("summary.csv")).expect("summary");
@@ -1003,15 +1015,17 @@ fn the_messages_of_odd_input_say_what_is_wrong() {
         2,
         &["bare CR (old Mac line endings)"],
     );
-    // A study file without an extension: its default output directory would be itself.
+    // A study file without an extension, whose default output directory is a file.
     std::fs::write(d.join("mystudy"), SMALL).expect("write");
+    std::fs::create_dir(d.join("runs")).expect("mkdir");
+    std::fs::write(d.join("runs/mystudy"), "").expect("write");
     expect(
         d,
         &["sweep", "mystudy", "--quiet"],
         2,
         &[
-            "the default output directory mystudy",
-            "is the study file itself",
+            "the default output directory runs/mystudy",
+            "is an existing file",
             "-o DIR",
         ],
     );

@@ -26,13 +26,14 @@ fn controlled_unsaturated_trajectory_matches_closed_form_of_16_to_rk4_accuracy()
             let p = sample(beta, gains, w, ideal(), init);
             let osc = Oscillator::of(&p);
             let (m, tr) = support::record(&sim, &p, 1);
-            assert_eq!(tr.len() as u64, n_steps);
+            // Sample points n = 0..N−1, then the run's last point: the final state at N h.
+            assert_eq!(tr.len() as u64, n_steps + 1);
             assert!(!m.capsized && !m.diverged);
-            // Sample points n = 0..N−1 from the trajectory plus the final state at t = N h.
-            let mut points: Vec<(f64, f64, f64)> = (0..tr.len())
+            let points: Vec<(f64, f64, f64)> = (0..tr.len())
                 .map(|i| (tr.t[i], tr.alpha[i], tr.rate[i]))
                 .collect();
-            points.push((n_steps as f64 * dt, m.final_alpha, m.final_rate));
+            assert_eq!(points[n_steps as usize].1, m.final_alpha);
+            assert_eq!(points[n_steps as usize].2, m.final_rate);
             for (i, &(t, _, _)) in points.iter().enumerate() {
                 assert_eq!(t, i as f64 * dt, "sample point {i} is at n·dt");
             }
@@ -215,8 +216,9 @@ fn homoclinic_orbit_is_followed_and_keeps_the_saddle_energy() {
         let sim = settings(dt, 8.0);
         let (m, tr) = support::record(&sim, &p, 1);
         assert!(!m.capsized && !m.diverged, "{m:?}");
-        let mut xs: Vec<(f64, f64)> = (0..tr.len()).map(|i| (tr.alpha[i], tr.rate[i])).collect();
-        xs.push((m.final_alpha, m.final_rate));
+        // The sample points and the run's last point, the final state.
+        let xs: Vec<(f64, f64)> = (0..tr.len()).map(|i| (tr.alpha[i], tr.rate[i])).collect();
+        assert_eq!(xs.last(), Some(&(m.final_alpha, m.final_rate)));
         xs
     };
     let h = 0.01;

@@ -22,25 +22,34 @@ use super::*;
 use reference::moment_error;
 
 /// The kernel's states at its sample points n = 0, 1, …: each recorded point, then the
-/// final state of a run that reached the end (a stopped run's final state is its last
-/// point, already recorded).
+/// final state of a run that reached the end (which the trajectory records as its last
+/// point). A capsized run's trajectory ends with the interpolated crossing (t, α, α'),
+/// kept apart in `crossing`; its final state is the step point before it.
 struct Run {
     h: f64,
     m: SampleMetrics,
     xs: Vec<(f64, f64)>,
+    crossing: Option<(f64, f64, f64)>,
 }
 
 fn run_kernel(p: &SampleParams, h: f64, duration: f64) -> Run {
     let (m, tr) = support::record(&settings(h, duration), p, 1);
     let mut xs: Vec<(f64, f64)> = (0..tr.len()).map(|i| (tr.alpha[i], tr.rate[i])).collect();
-    if m.capsized || m.diverged {
-        assert_eq!(*xs.last().expect("a point"), (m.final_alpha, m.final_rate));
+    let last = tr.len() - 1;
+    let mut crossing = None;
+    if m.capsized {
+        crossing = Some((tr.t[last], tr.alpha[last], tr.rate[last]));
+        xs.pop();
     } else {
-        xs.push((m.final_alpha, m.final_rate));
+        assert_eq!(
+            tr.t[last], m.run_time,
+            "the trajectory ends with the run's last point"
+        );
     }
+    assert_eq!(*xs.last().expect("a point"), (m.final_alpha, m.final_rate));
     // The rotated wave of every recorded point against the platform's sine, within the
     // bound derived at [`moment_error`].
-    Run { h, m, xs }
+    Run { h, m, xs, crossing }
 }
 
 /// First-order bounds (α, α') on |x_kernel(t_N) − x_rk4(t_N)|, N = 0..n, for two RK4 runs
@@ -155,6 +164,19 @@ fn check_run(what: &str, run: &Run, reference: &Reference, x0: (f64, f64), durat
     let tc = run.m.capsize_time.expect("capsize time");
     assert_eq!(run.m.run_time, tc);
     let n = run.xs.len() - 1;
+    // The trajectory's last point is the crossing: at t_c, on the threshold, with the rate
+    // on the step's chord, so between the kernel's rates at the step's ends (the one at
+    // n + 1 is RK4's here, within its bound).
+    let (t_end, a_end, r_end) = run.crossing.expect("a capsize's crossing point");
+    assert_eq!((t_end, a_end), (tc, 1.0), "{what}: the crossing point");
+    let (r_lo, r_hi) = (
+        run.xs[n].1.min(rk[n + 1].1) - bound[n + 1].1,
+        run.xs[n].1.max(rk[n + 1].1) + bound[n + 1].1,
+    );
+    assert!(
+        (r_lo..=r_hi).contains(&r_end),
+        "{what}: the crossing's rate {r_end} is not on the step's chord [{r_lo}, {r_hi}]"
+    );
     let (t_n, t_n1) = (n as f64 * h, (n + 1) as f64 * h);
     let (an, an1) = (rk[n].0, rk[n + 1].0);
     assert!(an <= 1.0 && an1 > 1.0);
@@ -280,9 +302,9 @@ fn uncontrolled_escape_capsizes_at_the_reference_crossing() {
         assert_finite(&run.m, "escape");
         assert!(run.m.capsized && !run.m.settled && run.m.settling_time.is_none());
         assert!(run.m.control_effort == 0.0 && run.m.peak_omega == 0.0);
-        assert!(
-            run.m.peak_abs_alpha <= 1.0,
-            "the crossing state is not a sample point"
+        assert_eq!(
+            run.m.peak_abs_alpha, 1.0,
+            "the peak of a capsize is its crossing value"
         );
         check_run("escape", run, &reference, (0.0, 0.0), duration, 0.0);
     }

@@ -244,22 +244,22 @@ fn recompute(text: &str) -> (usize, usize, usize) {
             EPS,
         );
         check(
-            &what("settling_mean"),
-            &sum["settling_mean"],
+            &what("settling_time_mean"),
+            &sum["settling_time_mean"],
             mean(&settled),
             sum_tol(&settled),
         );
         let st = sorted(settled.clone());
         for (c, q) in [
-            ("settling_p50", 0.5),
-            ("settling_p90", 0.9),
-            ("settling_p99", 0.99),
+            ("settling_time_p50", 0.5),
+            ("settling_time_p90", 0.9),
+            ("settling_time_p99", 0.99),
         ] {
             check(&what(c), &sum[c], type7(&st, q), q_tol(&st));
         }
         check(
-            &what("settling_max"),
-            &sum["settling_max"],
+            &what("settling_time_max"),
+            &sum["settling_time_max"],
             st.last().copied(),
             0.0,
         );
@@ -320,8 +320,8 @@ fn recompute(text: &str) -> (usize, usize, usize) {
         );
         let pa = sorted(col("peak_abs_alpha"));
         check(
-            &what("peak_alpha_p99"),
-            &sum["peak_alpha_p99"],
+            &what("peak_abs_alpha_p99"),
+            &sum["peak_abs_alpha_p99"],
             type7(&pa, 0.99),
             q_tol(&pa),
         );
@@ -356,18 +356,18 @@ fn recompute(text: &str) -> (usize, usize, usize) {
             "capsize_ci_high",
             "diverged",
             "settled_fraction",
-            "settling_mean",
-            "settling_p50",
-            "settling_p90",
-            "settling_p99",
-            "settling_max",
+            "settling_time_mean",
+            "settling_time_p50",
+            "settling_time_p90",
+            "settling_time_p99",
+            "settling_time_max",
             "saturated_fraction_mean",
             "saturated_fraction_p90",
             "saturated_fraction_max",
             "saturation_episodes_mean",
             "peak_omega_p99",
             "peak_omega_max",
-            "peak_alpha_p99",
+            "peak_abs_alpha_p99",
             "rms_alpha_mean",
             "control_effort_mean",
             "worst_sample",
@@ -389,14 +389,14 @@ fn recompute(text: &str) -> (usize, usize, usize) {
             );
             let (lo, hi) = wilson(k, n);
             check(
-                &what("capsize_off_ci_low"),
-                &sum["capsize_off_ci_low"],
+                &what("capsize_ci_low_off"),
+                &sum["capsize_ci_low_off"],
                 Some(lo),
                 16.0 * EPS,
             );
             check(
-                &what("capsize_off_ci_high"),
-                &sum["capsize_off_ci_high"],
+                &what("capsize_ci_high_off"),
+                &sum["capsize_ci_high_off"],
                 Some(hi),
                 16.0 * EPS,
             );
@@ -445,8 +445,8 @@ fn recompute(text: &str) -> (usize, usize, usize) {
             expected.extend([
                 "capsized_off",
                 "capsize_probability_off",
-                "capsize_off_ci_low",
-                "capsize_off_ci_high",
+                "capsize_ci_low_off",
+                "capsize_ci_high_off",
                 "diverged_off",
                 "rms_alpha_off_mean",
                 "roll_reduction",

@@ -57,9 +57,9 @@ def test_grid_is_the_mean_over_the_other_axes(result: rollpy.SweepResult) -> Non
 
 def test_fix_slices_and_wrong_values_name_the_axis_values(result: rollpy.SweepResult) -> None:
     s = result.summary_frame()
-    _, _, z = result.plot.grid("settling_p90", gains="stiff", fix={"actuator.omega_max": 50})
+    _, _, z = result.plot.grid("settling_time_p90", gains="stiff", fix={"actuator.omega_max": 50})
     cells = s[(s.gains == "stiff") & (s["actuator.omega_max"] == 50.0)]
-    expected = cells.pivot(index="wave.amplitude", columns="wave.omega", values="settling_p90")
+    expected = cells.pivot(index="wave.amplitude", columns="wave.omega", values="settling_time_p90")
     np.testing.assert_array_equal(z, expected.to_numpy())
     with pytest.raises(ValueError, match=r"not a value of the axis \(its values: 20, 50\)"):
         result.plot.grid(fix={"actuator.omega_max": 30})
@@ -98,6 +98,8 @@ def test_settling_curves_end_at_each_gain_sets_settled_fraction(result: rollpy.S
         assert line.get_ydata()[-1] == pytest.approx(t.notna().mean())
         assert line.get_xdata()[-1] == pytest.approx(t.max())
         assert line.get_label().startswith(f"{name}: {t.notna().sum()} of {len(t)} samples settled")
+    title = fig.axes[0].get_title()
+    assert "pooled over " in title and "over over" not in title, title
 
 
 def test_saturation_curves_are_the_mean_saturated_fraction(result: rollpy.SweepResult) -> None:
@@ -114,7 +116,8 @@ def test_saturation_curves_are_the_mean_saturated_fraction(result: rollpy.SweepR
 def test_without_matplotlib_the_error_says_what_to_install(result: rollpy.SweepResult, monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     monkeypatch.setitem(sys.modules, "matplotlib.pyplot", None)
-    with pytest.raises(ImportError, match=r"rollpy\[plot\]"):
+    # The command works from anywhere (rollpy is installed), and from the repository.
+    with pytest.raises(ImportError, match=r"pip install matplotlib .*pip install \"\./crates/rollpy\[plot\]\""):
         result.plot.heatmap()
     # The numbers need no matplotlib.
     assert result.plot.grid()[2].shape == (2, 3)

@@ -147,7 +147,7 @@ def test_summary_and_samples_equal_the_cli_csv_files(result: rollpy.SweepResult,
         assert_same_column(str(name), result.samples[str(name)], csv)
     # The study exercises what it should: capsizes, unsettled cells (NaN statistics).
     assert result.summary["capsized"].sum() > 0
-    assert np.isnan(result.summary["settling_p50"]).any()
+    assert np.isnan(result.summary["settling_time_p50"]).any()
     assert (result.summary["settled_fraction"] > 0).any()
 
 
@@ -275,7 +275,9 @@ def test_simulate_equals_rollcli_simulate(study_file: Path, result: rollpy.Sweep
             check=True, capture_output=True, text=True,
         ).stdout
         sim = rollpy.simulate(study_file, cell=cell, sample=sample, every=3)
-        assert {"cell": sim.cell, "sample": sim.sample, "params": sim.params, "metrics": sim.metrics} == json.loads(out)
+        # Every field rollcli prints, the grid point that ran included.
+        assert {"cell": sim.cell, "sample": sim.sample, "gains": sim.gains, "grid": sim.grid, "set": sim.set,
+                "params": sim.params, "metrics": sim.metrics} == json.loads(out)
         assert sim.trajectory is not None
         traj = read_csv(csv)
         assert list(sim.trajectory) == list(traj.columns)

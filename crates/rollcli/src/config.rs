@@ -86,8 +86,20 @@ fn read_text(path: &Path) -> Result<String, ConfigError> {
 
 /// Reads, overrides (`key=value` pairs) and validates a study file.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Study, ConfigError> {
+    load_with(path, overrides, |_| {})
+}
+
+/// [`load`], with `flags` applying the command line's own options to the study (e.g.
+/// `--samples` sets `output.samples`) before it is validated, so that the resolved study
+/// says everything that shaped the run.
+pub fn load_with(
+    path: &Path,
+    overrides: &[String],
+    flags: impl FnOnce(&mut StudySpec),
+) -> Result<Study, ConfigError> {
     let text = read_text(path)?;
-    let spec = parse(&text, path, overrides)?;
+    let mut spec = parse(&text, path, overrides)?;
+    flags(&mut spec);
     let with = if overrides.is_empty() {
         String::new()
     } else {
@@ -119,23 +131,31 @@ pub fn parse(text: &str, path: &Path, overrides: &[String]) -> Result<StudySpec,
     }
     // Check the text as a whole first (emptiness, line and column), then override.
     studyfile::spec_from_text(text, "file").map_err(parse_err)?;
-    let mut table = studyfile::table_from_text(text).map_err(parse_err)?;
-    for arg in overrides {
-        studyfile::apply_override(&mut table, arg).map_err(|message| ConfigError::Override {
-            arg: arg
-                .chars()
-                .map(|c| {
-                    if c.is_control() {
-                        c.escape_default().to_string()
-                    } else {
-                        c.to_string()
-                    }
-                })
-                .collect(),
-            message,
-        })?;
-    }
-    studyfile::spec_from_table(table).map_err(|e| parse_err(format!("after --set: {e}")))
+    let table = studyfile::table_from_text(text).map_err(parse_err)?;
+    studyfile::spec_with_overrides(table, overrides).map_err(|(arg, message)| {
+        if arg.is_empty() {
+            parse_err(format!("after --set: {message}"))
+        } else {
+            ConfigError::Override {
+                arg: printable(&arg),
+                message,
+            }
+        }
+    })
+}
+
+/// An override as the user typed it, with control characters escaped so that a message
+/// quoting it cannot move the cursor or ring the terminal.
+fn printable(arg: &str) -> String {
+    arg.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

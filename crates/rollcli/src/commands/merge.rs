@@ -163,6 +163,12 @@ pub fn run(a: &MergeArgs) -> Result<(), Failure> {
         concat_tables(&ordered, table, &path)?;
         files.push(file_record(&path)?);
     }
+    if first.info.outputs.iter().any(|o| o == "columns.json") {
+        let samples = tables.contains(&"samples.csv");
+        for name in crate::output::parquet::write_typed(&study, out, samples)? {
+            files.push(file_record(&out.join(name))?);
+        }
+    }
     let totals = read_totals(&out.join("summary.csv"))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .build()

@@ -38,9 +38,11 @@ pub fn shard_cells(total: u64, k: u64, n: u64) -> std::ops::Range<u64> {
     at(k)..at(k + 1)
 }
 
-/// The output directory when `-o` is not given: the study file's name without extension.
+/// The output directory when `-o` is not given: `runs/` and the study file's name
+/// without extension, in the current directory (one folder for every run's outputs,
+/// which a repository can ignore as a whole).
 pub fn default_output(config: &Path) -> PathBuf {
-    PathBuf::from(config.file_stem().unwrap_or_else(|| "sweep".as_ref()))
+    Path::new("runs").join(config.file_stem().unwrap_or_else(|| "sweep".as_ref()))
 }
 
 /// The output directory of `-o`, or the default one; refuses a default that is the
@@ -50,18 +52,9 @@ pub fn output_dir(config: &Path, output: Option<&PathBuf>) -> Result<PathBuf, Fa
         return Ok(o.clone());
     }
     let out = default_output(config);
-    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    };
     if out.is_file() {
-        let why = if same(&out, config) {
-            "the study file itself (it has no extension)".to_string()
-        } else {
-            "an existing file".to_string()
-        };
         return Err(Failure::input(format!(
-            "the default output directory {} (the study file's name without extension) is {why}; choose one with -o DIR",
+            "the default output directory {} (runs/ and the study file's name without extension) is an existing file; choose one with -o DIR",
             out.display()
         )));
     }
@@ -99,10 +92,14 @@ pub fn run(a: SweepArgs) -> Result<(), Failure> {
 
 /// Loads and checks the study and what can be known of the outputs, writing nothing.
 fn plan(a: SweepArgs) -> Result<Plan, Failure> {
-    let study = config::load(&a.study.config, &a.study.set)?;
+    // --samples and --trajectories are output.samples and output.trajectories.
+    let study = config::load_with(&a.study.config, &a.study.set, |spec| {
+        spec.output.samples |= a.samples;
+        spec.output.trajectories |= a.trajectories;
+    })?;
     let out = output_dir(&a.study.config, a.output.as_ref())?;
-    let want_samples = a.samples || study.spec().output.samples;
-    let want_mcap = a.trajectories || study.spec().output.trajectories;
+    let want_samples = study.spec().output.samples;
+    let want_mcap = study.spec().output.trajectories;
     let shard = a.shard.unwrap_or((0, 1));
     let cells = shard_cells(study.n_cells(), shard.0, shard.1);
     outdir::survey(&out)?;
@@ -136,6 +133,11 @@ fn run_files(plan: &Plan) -> Vec<&'static str> {
     if plan.want_samples {
         f.push("samples.csv");
     }
+    f.push("summary.parquet");
+    if plan.want_samples {
+        f.push("samples.parquet");
+    }
+    f.push("columns.json");
     if plan.want_mcap {
         f.push("trajectories.mcap");
     }
@@ -665,6 +667,13 @@ fn finish(
     }
     let totals = read_totals(&out.join("summary.csv"))?;
     test_pause("finish", signals.flag());
+    stop("finishing")?;
+    // The same tables typed (Parquet) and the column dictionary.
+    for name in crate::output::parquet::write_typed(study, out, plan.want_samples)? {
+        let h = hash_file(&out.join(&name), Some(signals.flag()))
+            .map_err(|e| interrupt_or(e, &format!("hashing {name}")))?;
+        files.push(record(&name, h));
+    }
     stop("finishing")?;
     if plan.want_mcap {
         let path = out.join("trajectories.mcap");

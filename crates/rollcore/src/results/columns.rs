@@ -4,6 +4,12 @@
 //! when it is present and how it is computed. `summary.csv`, `samples.csv`, rollpy's
 //! arrays and the column dictionary ([`dictionary`]) all come from them, so their
 //! numbers and names agree exactly.
+//!
+//! One name for one quantity: a cell statistic of a sample metric is the metric's name
+//! and the statistic (`peak_abs_alpha` → `peak_abs_alpha_p99`, `settling_time` →
+//! `settling_time_p90`), and a quantity with the stabilizer off is its name and `_off`
+//! (`capsize_ci_low` → `capsize_ci_low_off`, `rms_alpha` → `rms_alpha_off`, whose mean is
+//! `rms_alpha_off_mean`).
 
 use crate::kernel::SampleMetrics;
 use crate::results::CellResult;
@@ -246,19 +252,19 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
     "settled_fraction", Float, "", "settled fraction", Always,
         |r| Value::Float(r.summary.settled_fraction),
         "Fraction of the samples that settled.";
-    "settling_mean", Float, "1/ω0", "settling time, mean", Always,
+    "settling_time_mean", Float, "1/ω0", "settling time, mean", Always,
         |r| r.summary.settling_mean.into(),
         "Mean settling time over the settled samples (empty if none settled).";
-    "settling_p50", Float, "1/ω0", "settling time, median", Always,
+    "settling_time_p50", Float, "1/ω0", "settling time, median", Always,
         |r| r.summary.settling_p50.into(),
         "Median settling time over the settled samples (linear interpolation, type 7).";
-    "settling_p90", Float, "1/ω0", "p90 settling time", Always,
+    "settling_time_p90", Float, "1/ω0", "p90 settling time", Always,
         |r| r.summary.settling_p90.into(),
         "90th percentile of the settling time over the settled samples.";
-    "settling_p99", Float, "1/ω0", "p99 settling time", Always,
+    "settling_time_p99", Float, "1/ω0", "p99 settling time", Always,
         |r| r.summary.settling_p99.into(),
         "99th percentile of the settling time over the settled samples.";
-    "settling_max", Float, "1/ω0", "settling time, max", Always,
+    "settling_time_max", Float, "1/ω0", "settling time, max", Always,
         |r| r.summary.settling_max.into(),
         "Longest settling time over the settled samples.";
     "saturated_fraction_mean", Float, "", "saturated-time fraction, mean", Always,
@@ -279,7 +285,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
     "peak_omega_max", Float, "rad/s", "peak rotor speed, max", Always,
         |r| Value::Float(r.summary.peak_omega_max),
         "Largest peak rotor speed.";
-    "peak_alpha_p99", Float, "φv", "peak |α|, p99", Always,
+    "peak_abs_alpha_p99", Float, "φv", "peak |α|, p99", Always,
         |r| Value::Float(r.summary.peak_alpha_p99),
         "99th percentile of the samples' peak |α|.";
     "rms_alpha_mean", Float, "φv", "RMS α, mean", Always,
@@ -297,10 +303,10 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
     "capsize_probability_off", Float, "", "capsize probability, stabilizer off", CompareOff,
         |r| r.summary.off.as_ref().map_or(Value::Missing, |o| Value::Float(o.capsize_probability)),
         "capsized_off / n.";
-    "capsize_off_ci_low", Float, "", "capsize probability off, 95 % low", CompareOff,
+    "capsize_ci_low_off", Float, "", "capsize probability off, 95 % low", CompareOff,
         |r| r.summary.off.as_ref().map_or(Value::Missing, |o| Value::Float(o.capsize_ci_low)),
         "Lower end of its Wilson 95 % interval.";
-    "capsize_off_ci_high", Float, "", "capsize probability off, 95 % high", CompareOff,
+    "capsize_ci_high_off", Float, "", "capsize probability off, 95 % high", CompareOff,
         |r| r.summary.off.as_ref().map_or(Value::Missing, |o| Value::Float(o.capsize_ci_high)),
         "Upper end of its Wilson 95 % interval.";
     "diverged_off", Int, "", "diverged samples, stabilizer off", CompareOff,
@@ -516,12 +522,12 @@ pub const SAMPLE_METRICS: &[ColumnDef<SampleMetrics>] = columns! { SampleMetrics
     "settling_time", Float, "1/ω0", "settling time", Always, |m| m.settling_time.into(),
         "The last entry into the band, interpolated (empty if not settled).";
     "peak_abs_alpha", Float, "φv", "peak |α|", Always, |m| Value::Float(m.peak_abs_alpha),
-        "Largest |α| on the sample points.";
+        "Largest |α| on the sample points; for a capsized run the crossing value, the threshold.";
     "rms_alpha", Float, "φv", "RMS α", Always, |m| Value::Float(m.rms_alpha),
-        "Root mean square of α on the sample points up to the end (or the stop).";
+        "Root mean square of α over the run, √(∫α² dt / run_time), by the trapezoid rule on the sample points: to the end, or to the interpolated capsize (α = the threshold there).";
     "saturated_fraction", Float, "", "saturated-time fraction", Always,
         |m| Value::Float(m.saturated_fraction),
-        "Fraction of the steps whose command, at the step's start, was beyond the actuator's reach.";
+        "Fraction of the run time during which the command (at each step's start) was beyond the actuator's reach; a capsized run's last step counts up to the crossing.";
     "saturation_episodes", Int, "", "saturation episodes", Always,
         |m| Value::Int(u64::from(m.saturation_episodes)),
         "Number of separate saturated intervals.";
@@ -529,7 +535,7 @@ pub const SAMPLE_METRICS: &[ColumnDef<SampleMetrics>] = columns! { SampleMetrics
         "Largest rotor speed ω reached.";
     "control_effort", Float, "plant units² · 1/ω0", "∫u² dt", Always,
         |m| Value::Float(m.control_effort),
-        "Control effort ∫u² dt of the delivered torque (RK4 quadrature).";
+        "Control effort ∫u² dt of the delivered torque (RK4 quadrature), to the end or to the interpolated capsize.";
     "run_time", Float, "1/ω0", "run time", Always, |m| Value::Float(m.run_time),
         "Simulated time: the duration, or the time of the stop.";
     "final_alpha", Float, "φv", "final α", Always, |m| Value::Float(m.final_alpha),
@@ -772,6 +778,78 @@ pub fn dictionary(study: &Study) -> Vec<ColumnInfo> {
     out
 }
 
+/// The column dictionary in general, as a Markdown table (the README's): the coordinate
+/// columns, then every statistic of the summary and metric of the samples, with its
+/// type, unit, meaning and the studies that have it.
+pub fn markdown_table() -> String {
+    let esc = |s: &str| s.replace('|', "\\|");
+    let mut out =
+        String::from("| table | column | type | unit | meaning |\n|---|---|---|---|---|\n");
+    let mut row = |table: &str, name: &str, kind: &str, unit: &str, meaning: String| {
+        let unit = if unit.is_empty() {
+            String::new()
+        } else {
+            esc(unit)
+        };
+        out.push_str(&format!(
+            "| {table} | `{name}` | {kind} | {unit} | {} |\n",
+            esc(&meaning)
+        ));
+    };
+    row("both", "cell", "int", "", "Cell index.".into());
+    row(
+        "samples",
+        "sample",
+        "int",
+        "",
+        "Sample index within the cell.".into(),
+    );
+    row(
+        "both",
+        "gains",
+        "text",
+        "",
+        "Name of the cell's gain set.".into(),
+    );
+    row(
+        "both",
+        "*axis key*",
+        "float",
+        "the parameter's",
+        "One column per grid axis, named by its key (e.g. `wave.omega`): the cell's value.".into(),
+    );
+    row(
+        "samples",
+        "*drawn key*",
+        "float",
+        "the parameter's",
+        "One column per parameter drawn per sample (and a basin's `initial.alpha`, `initial.rate`): the sample's value.".into(),
+    );
+    let when = |p: Presence| match p.describe() {
+        "" => String::new(),
+        w => format!(" ({w})"),
+    };
+    for c in SUMMARY_STATS {
+        row(
+            "summary",
+            c.name,
+            c.kind.name(),
+            c.unit,
+            format!("{}{}", c.doc, when(c.presence)),
+        );
+    }
+    for c in SAMPLE_METRICS {
+        row(
+            "samples",
+            c.name,
+            c.kind.name(),
+            c.unit,
+            format!("{}{}", c.doc, when(c.presence)),
+        );
+    }
+    out
+}
+
 /// The label and unit of a column or study key, for plots; None when unknown.
 pub fn label_and_unit(name: &str) -> Option<(&'static str, &'static str)> {
     if let Some(p) = params::find(name) {
@@ -855,6 +933,35 @@ mod tests {
         assert_eq!(names("summary"), header(&sc));
         assert_eq!(names("samples"), header(&pc));
         assert!(dict.iter().all(|c| !c.meaning.is_empty()));
+    }
+
+    #[test]
+    fn one_quantity_has_one_name_across_the_tables() {
+        let metrics: Vec<&str> = SAMPLE_METRICS.iter().map(|c| c.name).collect();
+        let stats: Vec<&str> = SUMMARY_STATS.iter().map(|c| c.name).collect();
+        for name in &stats {
+            for suffix in ["_mean", "_p50", "_p90", "_p99", "_max"] {
+                if let Some(base) = name.strip_suffix(suffix) {
+                    assert!(
+                        metrics.contains(&base),
+                        "summary column {name} is a statistic of `{base}`, which is no sample metric"
+                    );
+                }
+            }
+        }
+        for table in [&stats, &metrics] {
+            for name in table.iter().filter(|n| n.contains("_off")) {
+                let base = name.strip_suffix("_off").or_else(|| {
+                    // A statistic of an off quantity: `rms_alpha_off_mean`.
+                    let (quantity, _) = name.rsplit_once('_')?;
+                    quantity.strip_suffix("_off")
+                });
+                let base =
+                    base.unwrap_or_else(|| panic!("{name}: `_off` ends the quantity's name"));
+                let known = table.contains(&base) || metrics.contains(&base);
+                assert!(known, "{name}: no column `{base}` with the stabilizer on");
+            }
+        }
     }
 
     #[test]

@@ -69,6 +69,40 @@ pub fn spec_from_table(table: toml::Table) -> Result<StudySpec, String> {
     StudySpec::deserialize(toml::Value::Table(table)).map_err(|e| tidy(&plain(&e.to_string())))
 }
 
+/// Applies `overrides` (each `key=value`, see [`apply_override`]) to `table` in order and
+/// reads the study. Errors: `(arg, message)`, where `arg` is the override that does not
+/// apply, or the first one after which the table gives the final error (e.g. an unknown
+/// key such as `wave.colour=1`); `arg` is empty when the table gives that error without
+/// any override.
+pub fn spec_with_overrides(
+    mut table: toml::Table,
+    overrides: &[String],
+) -> Result<StudySpec, (String, String)> {
+    let base = table.clone();
+    for arg in overrides {
+        apply_override(&mut table, arg).map_err(|m| (arg.clone(), m))?;
+    }
+    let message = match spec_from_table(table) {
+        Ok(spec) => return Ok(spec),
+        Err(message) => message,
+    };
+    // Which override brought the error: replay them and find the first after which the
+    // table fails with the same message (the table as written may fail otherwise, e.g.
+    // for a key an override supplies).
+    let mut partial = base;
+    if spec_from_table(partial.clone()).err().as_ref() == Some(&message) {
+        return Err((String::new(), message));
+    }
+    for arg in overrides {
+        // Each of them applied above, in this order, so it applies here.
+        apply_override(&mut partial, arg).map_err(|m| (arg.clone(), m))?;
+        if spec_from_table(partial.clone()).err().as_ref() == Some(&message) {
+            return Err((arg.clone(), message));
+        }
+    }
+    Err((String::new(), message))
+}
+
 /// Parses study text as a table (for overrides); errors as in [`spec_from_text`].
 pub fn table_from_text(text: &str) -> Result<toml::Table, String> {
     toml::from_str(text).map_err(|e| toml_message(&e, text))
@@ -255,4 +289,180 @@ fn set_path(node: &mut toml::Value, parts: &[&str], value: toml::Value) -> Resul
         _ => return Err(format!("cannot set `{first}` inside a plain value")),
     };
     set_path(child, rest, value)
+}
+
+/// A what-if on a replayed sample: the sample's grid point and draws, with only what
+/// `key=value` overrides set changed (see [`what_if`]).
+#[derive(Debug, Clone)]
+pub struct WhatIf {
+    /// A study of one sample per gain set, every parameter fixed: the replayed sample's
+    /// grid point and draws, with the overrides applied.
+    pub study: crate::Study,
+    /// The what-if's cell in `study` (the replayed cell's gain set).
+    pub cell: u64,
+    /// The sample to run: the replay's, with the overrides (and the replayed sample's
+    /// random streams, e.g. of an irregular sea or measurement noise).
+    pub params: crate::SampleParams,
+    /// The grid point it runs: each axis of the replayed study with its value here (the
+    /// cell's, unless an override set it).
+    pub point: Vec<(&'static str, f64)>,
+}
+
+/// Keys a what-if cannot set: they choose which samples are drawn, not what one does.
+const DRAW_KEYS: [&str; 4] = ["seed", "samples", "design", "basin"];
+
+/// The what-if `overrides` on sample `sample` of cell `cell` of `base`: every grid axis
+/// is fixed at the cell's value, every drawn parameter at the sample's draw (and a
+/// safe-basin sample's initial state at its grid point), then the overrides apply, so
+/// that only what they set changes. Refuses an override that would draw samples or make
+/// a grid, with a message saying why. Errors: the key=value and why.
+pub fn what_if(
+    base: &crate::Study,
+    cell: u64,
+    sample: u64,
+    overrides: &[String],
+) -> Result<WhatIf, (String, String)> {
+    let general = |m: String| (String::new(), m);
+    let p0 = base
+        .sample_at(cell, sample)
+        .map_err(|e| general(e.to_string()))?;
+    let c = base.cell(cell);
+    let mut table = toml::Table::try_from(base.spec())
+        .map_err(|e| general(format!("cannot copy the study: {e}")))?;
+    let mut fix = |key: &str, value: f64| {
+        apply_override(&mut table, &format!("{key}={value:?}"))
+            .map_err(|m| general(format!("cannot fix {key}: {m}")))
+    };
+    for (axis, value) in base.axes().iter().zip(base.cell_values(&c)) {
+        fix(axis.key, value)?;
+    }
+    let samples = base.cell_samples(cell);
+    let dims = base.dims();
+    let row = &samples.draws[sample as usize * dims.len()..(sample as usize + 1) * dims.len()];
+    for (key, &value) in dims.iter().zip(row) {
+        fix(key, value)?;
+    }
+    table.remove("basin");
+    table.insert("samples".into(), toml::Value::Integer(1));
+    for arg in overrides {
+        let key = arg.split_once('=').map_or(arg.as_str(), |(k, _)| k).trim();
+        let root = key.split('.').next().unwrap_or(key);
+        if DRAW_KEYS.contains(&root) {
+            return Err((
+                arg.clone(),
+                format!(
+                    "a what-if on a replay keeps the sample's draws; `{root}` would draw other samples (sweep with --set {arg} instead)"
+                ),
+            ));
+        }
+    }
+    let spec = spec_with_overrides(table, overrides).map_err(|(arg, m)| {
+        if arg.is_empty() {
+            general(format!("after --set: {m}"))
+        } else {
+            (arg, m)
+        }
+    })?;
+    let gains_before: Vec<&str> = base.gain_sets().iter().map(|g| g.name.as_str()).collect();
+    let study = crate::Study::new(spec).map_err(|e| general(e.to_string()))?;
+    let gains_after: Vec<&str> = study.gain_sets().iter().map(|g| g.name.as_str()).collect();
+    let single = study.n_cells() == gains_after.len() as u64 && study.dims().is_empty();
+    if !single || gains_after != gains_before {
+        let what = if study.dims().is_empty() {
+            "a grid of values or other gain sets"
+        } else {
+            "a distribution"
+        };
+        return Err((
+            overrides.join(" --set "),
+            format!(
+                "a what-if on a replay sets single values, and this sets {what}; sweep with these --set options instead"
+            ),
+        ));
+    }
+    let mut params = study
+        .sample_at(c.gains as u64, 0)
+        .map_err(|e| general(e.to_string()))?;
+    params.extras.key = p0.extras.key;
+    let point = base
+        .axes()
+        .iter()
+        .zip(base.cell_values(&c))
+        .map(|(axis, value)| {
+            let now = crate::study::params::find(axis.key)
+                .and_then(|d| (d.read)(study.spec()))
+                .and_then(|p| match p {
+                    crate::Param::Fixed(v) => Some(*v),
+                    _ => None,
+                });
+            (axis.key, now.unwrap_or(value))
+        })
+        .collect();
+    Ok(WhatIf {
+        study,
+        cell: c.gains as u64,
+        params,
+        point,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = r#"
+samples = 4
+[sim]
+dt = 0.001
+duration = 1.0
+[plant]
+beta = 0.5
+[wave]
+amplitude = 1.0
+omega = 10.0
+[actuator]
+mass = 15
+arm = 3
+eccentricity = 1
+omega_max = 0.15
+[[gains]]
+name = "paper"
+k1 = 2
+k2 = 3
+"#;
+
+    fn with(text: &str, sets: &[&str]) -> Result<StudySpec, (String, String)> {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        spec_with_overrides(table_from_text(text).unwrap(), &sets)
+    }
+
+    #[test]
+    fn the_override_that_brings_an_unknown_key_is_named() {
+        let (arg, m) = with(BASE, &["samples=3", "wave.colour=1", "sim.dt=0.01"]).unwrap_err();
+        assert_eq!(arg, "wave.colour=1");
+        assert!(m.contains("unknown field `colour`"), "{m}");
+        let (arg, m) = with(BASE, &["samples=\"3\""]).unwrap_err();
+        assert_eq!(arg, "samples=\"3\"");
+        assert!(m.contains("invalid type"), "{m}");
+    }
+
+    #[test]
+    fn an_override_that_supplies_a_missing_key_is_not_blamed() {
+        let without_samples = BASE.replacen("samples = 4", "", 1);
+        assert!(with(&without_samples, &["samples=3"]).is_ok());
+        let (arg, _) = with(&without_samples, &["samples=3", "plant.colour=1"]).unwrap_err();
+        assert_eq!(arg, "plant.colour=1");
+        // The table as written fails with the final error: no override is to blame.
+        let (arg, m) = with(&without_samples, &["sim.dt=0.01"]).unwrap_err();
+        assert_eq!(arg, "");
+        assert!(m.contains("missing field `samples`"), "{m}");
+    }
+
+    #[test]
+    fn an_override_that_does_not_apply_is_named() {
+        let (arg, m) = with(BASE, &["gains.3.k1=1"]).unwrap_err();
+        assert_eq!(arg, "gains.3.k1=1");
+        assert!(m.contains("no index 3"), "{m}");
+        assert!(with(BASE, &["wave.omega=0.8"]).is_ok());
+    }
 }

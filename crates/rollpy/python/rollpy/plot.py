@@ -12,8 +12,8 @@ Axes other than the plotted ones are averaged over (the title says so) unless fi
 with ``fix={"actuator.omega_max": 31.4}``. :meth:`SweepPlots.grid` gives a heatmap's
 numbers without drawing.
 
-matplotlib is optional and imported only when a figure is drawn:
-``pip install "rollpy[plot]"``.
+matplotlib is optional and imported only when a figure is drawn: ``pip install
+matplotlib`` (or, in a rollstab checkout, ``pip install "./crates/rollpy[plot]"``).
 """
 
 from __future__ import annotations
@@ -50,15 +50,15 @@ LABELS: dict[str, Tuple[str, str]] = {
     "capsize_probability": ("capsize probability", ""),
     "capsize_probability_off": ("capsize probability, stabilizer off", ""),
     "settled_fraction": ("settled fraction", ""),
-    "settling_mean": ("settling time, mean", "1/ω0"),
-    "settling_p50": ("settling time, median", "1/ω0"),
-    "settling_p90": ("p90 settling time", "1/ω0"),
-    "settling_p99": ("p99 settling time", "1/ω0"),
+    "settling_time_mean": ("settling time, mean", "1/ω0"),
+    "settling_time_p50": ("settling time, median", "1/ω0"),
+    "settling_time_p90": ("p90 settling time", "1/ω0"),
+    "settling_time_p99": ("p99 settling time", "1/ω0"),
     "settling_time": ("settling time", "1/ω0"),
     "saturated_fraction_mean": ("saturated-time fraction, mean", ""),
     "saturated_fraction_p90": ("saturated-time fraction, p90", ""),
     "peak_omega_p99": ("peak rotor speed, p99", "rad/s"),
-    "peak_alpha_p99": ("peak |α|, p99", "φv"),
+    "peak_abs_alpha_p99": ("peak |α|, p99", "φv"),
     "rms_alpha_mean": ("RMS α, mean", "φv"),
     "roll_reduction": ("roll reduction", ""),
     "safe_basin_fraction": ("safe-basin fraction", ""),
@@ -76,7 +76,8 @@ def _pyplot() -> Any:
         import matplotlib.pyplot as plt
     except ImportError as e:
         raise ImportError(
-            "rollpy's plots need matplotlib: pip install \"rollpy[plot]\" (or pip install matplotlib)"
+            "rollpy's plots need matplotlib: pip install matplotlib "
+            "(or, in a rollstab checkout, pip install \"./crates/rollpy[plot]\")"
         ) from e
     return plt
 
@@ -308,7 +309,7 @@ class SweepPlots:
                 t = np.asarray(samples["settling_time"], dtype=np.float64)[keep]
                 what = "samples"
             else:
-                t = self._column("settling_p90")[mask & (self._gains == name)]
+                t = self._column("settling_time_p90")[mask & (self._gains == name)]
                 what = "cells"
             n = len(t)
             times = np.sort(t[~np.isnan(t)])
@@ -323,7 +324,7 @@ class SweepPlots:
         ax.set_ylabel("fraction of samples settled by t" if samples is not None else "fraction of cells with p90 ≤ t")
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right")
-        what = self._describe(fix, (), verb="pooled over")
+        what = self._describe(fix, (), verb="pooled")
         ax.set_title("Settling-time distribution" + (f" — {what}" if what else ""), fontsize=10)
         return fig
 

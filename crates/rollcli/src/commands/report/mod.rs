@@ -273,7 +273,7 @@ fn build(sweep: &SweepDir, sel: &Selection, worst: usize) -> Report {
     // The maps (or, with a single varying axis, curves) of the main and the extra metrics.
     let mut metrics = vec![
         ("capsize_probability", Palette::Risk),
-        ("settling_p90", Palette::Viridis),
+        ("settling_time_p90", Palette::Viridis),
     ];
     metrics.extend(
         OPTIONAL_METRICS
@@ -348,9 +348,16 @@ fn heatmap(
     x: usize,
     y: usize,
 ) -> Figure {
+    // A settling time covers only the settled samples: mark where that is not all.
+    let settling = metric.starts_with("settling");
+    let coverage = settling.then(|| s.column("settled_fraction")).flatten();
     let panels: Vec<(String, select::Grid)> = (0..s.gain_sets.len())
-        .map(|g| (gains[g].clone(), select::grid(s, sel, x, y, column, g)))
+        .map(|g| {
+            let grid = select::grid(s, sel, (x, y), column, coverage, g);
+            (gains[g].clone(), grid)
+        })
         .collect();
+    let any_partial = panels.iter().any(|(_, g)| g.partial.iter().any(|&p| p));
     let fixed = units::is_fraction(metric).then_some((0.0, 1.0));
     let scale = Scale::new(
         panels
@@ -361,7 +368,7 @@ fn heatmap(
         units::title(metric),
     );
     let what = sel.describe(s, &[]);
-    let missing = if metric.starts_with("settling") {
+    let missing = if settling {
         " Grey: no sample of those cells settled."
     } else {
         " Grey: undefined in those cells."
@@ -371,12 +378,19 @@ fn heatmap(
     } else {
         " Each square is the mean over the averaged axes' cells where it is defined."
     };
+    let marked = match (any_partial, settling) {
+        (false, _) => "",
+        (true, true) => {
+            " A value marked * is over the settled samples only: in that square some samples did not settle (a settled fraction below 1, or none settled in one of the cells averaged); read it beside the capsize map."
+        }
+        (true, false) => " A value marked * leaves out cells where the statistic is undefined.",
+    };
     Figure {
         id: format!("{}-map", metric.replace('_', "-")),
         title: capitalized(&units::label(metric)),
         subtitle: capitalized(&what),
         caption: format!(
-            "{} per cell, one panel per gain set, over {} and {}.{averaged}{missing}",
+            "{} per cell, one panel per gain set, over {} and {}.{averaged}{missing}{marked}",
             capitalized(&units::title(metric)),
             units::title(&s.axes[x].key),
             units::title(&s.axes[y].key)
@@ -524,7 +538,7 @@ fn settling(sweep: &SweepDir, sel: &Selection, notes: &mut Vec<String>) -> Figur
             "For each gain set, the fraction of its samples (in the selected cells) that have settled by time t; a sample that never settles keeps its curve below 1. Higher and further left is better: that gain set settles more often and faster.".to_owned(),
         ),
         None => {
-            let p90 = s.column("settling_p90");
+            let p90 = s.column("settling_time_p90");
             (
                 (0..s.gain_sets.len())
                     .map(|g| {
