@@ -29,8 +29,9 @@ fn corpus_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/bad_configs")
 }
 
-/// Fewer regular corpus files than this means the corpus was lost, not that all is well.
-const MIN_CORPUS_FILES: usize = 40;
+/// The corpus has exactly this many files (the README states the number): a file lost, or
+/// one added without its count, fails the test instead of silently changing what is tested.
+const CORPUS_FILES: usize = 181;
 
 /// What a corpus file declares about itself.
 #[derive(Debug, Default)]
@@ -254,7 +255,7 @@ fn check_case(case: &Case) -> Vec<String> {
             validate.stdout.lines().next().unwrap_or("")
         ));
     }
-    if sweep.stderr != validate.stderr {
+    if machine_state_masked(&sweep.stderr) != machine_state_masked(&validate.stderr) {
         problems.push("sweep and validate print different errors".into());
     }
     if !problems.is_empty() {
@@ -295,15 +296,36 @@ fn indent(s: &str) -> String {
         .join("\n")
 }
 
+/// `stderr` with the one thing two runs may see differently masked: the memory the machine
+/// has available at the time ("but only 22.6 GiB are available" in a memory error), which
+/// moves with whatever else runs.
+fn machine_state_masked(stderr: &str) -> String {
+    let (open, close) = ("but only ", " are available");
+    match (stderr.find(open), stderr.find(close)) {
+        (Some(a), Some(b)) if a + open.len() <= b => {
+            format!("{}{open}…{}", &stderr[..a], &stderr[b..])
+        }
+        _ => stderr.to_string(),
+    }
+}
+
 #[test]
 fn every_bad_study_file_is_refused_by_sweep_and_validate_with_its_message_and_nothing_written() {
     let cases = corpus();
     let regular: Vec<&Case> = cases.iter().collect();
-    assert!(
-        regular.len() >= MIN_CORPUS_FILES,
-        "only {} corpus files in {}",
+    assert_eq!(
+        regular.len(),
+        CORPUS_FILES,
+        "{} corpus files in {}: update CORPUS_FILES and the README's count with the corpus",
         regular.len(),
         corpus_dir().display()
+    );
+    let readme = std::fs::read_to_string(corpus_dir().join("../../README.md")).expect("README");
+    assert!(
+        readme.contains(&format!(
+            "Bad study files, {CORPUS_FILES} of them under `tests/bad_configs/`"
+        )),
+        "the README must state the corpus's size, {CORPUS_FILES}"
     );
     let failures: Vec<String> = regular
         .iter()
@@ -448,8 +470,7 @@ fn set_with_an_unknown_key_is_refused_naming_the_key() {
             &[cmd, "study.toml", "--set", "wave.colour=1"],
             2,
             &[
-                "after --set",
-                "unknown field `colour`",
+                "--set wave.colour=1: unknown field `colour`",
                 "`amplitude`, `omega`",
             ],
         );
@@ -457,7 +478,26 @@ fn set_with_an_unknown_key_is_refused_naming_the_key() {
             dir.path(),
             &[cmd, "study.toml", "--set", "nosuch=1"],
             2,
-            &["after --set", "unknown field `nosuch`", "`seed`, `samples`"],
+            &[
+                "--set nosuch=1: unknown field `nosuch`",
+                "`seed`, `samples`",
+            ],
+        );
+        // Among several, the one that brings the error.
+        refused(
+            dir.path(),
+            &[
+                cmd,
+                "study.toml",
+                "--set",
+                "samples=3",
+                "--set",
+                "wave.colour=1",
+                "--set",
+                "sim.dt=0.01",
+            ],
+            2,
+            &["--set wave.colour=1: unknown field `colour`"],
         );
     }
 }
@@ -532,11 +572,7 @@ fn set_with_a_value_of_the_wrong_type_is_refused_naming_key_and_type() {
         dir.path(),
         &["sweep", "study.toml", "--set", "samples=\"12\""],
         2,
-        &[
-            "after --set",
-            "invalid type: string \"12\", expected u64",
-            "samples",
-        ],
+        &["--set samples=\"12\": invalid type: string \"12\", expected u64"],
     );
 }
 
@@ -600,7 +636,7 @@ fn threads_zero_is_refused_before_any_work() {
         &[
             "'--threads <THREADS>'",
             "invalid value '0'",
-            "0 is not in 1..=65535",
+            "0 is not in 1..=",
         ],
     );
     refused(
@@ -702,6 +738,10 @@ fn simulate_with_every_zero_is_refused() {
 fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut files = BTreeMap::new();
     for e in std::fs::read_dir(dir).expect("dir").filter_map(|e| e.ok()) {
+        // rollcli's own folder (its lock and records), not an output.
+        if e.file_name() == ".rollcli" {
+            continue;
+        }
         files.insert(
             e.file_name().to_string_lossy().into_owned(),
             std::fs::read(e.path()).expect("file"),
@@ -714,7 +754,7 @@ fn snapshot(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 fn sweeping_into_a_finished_sweep_is_refused_without_force_and_leaves_it_untouched() {
     let dir = small_study();
     let d = dir.path();
-    for (args, out) in [(&["-o", "out"][..], "out"), (&[][..], "study")] {
+    for (args, out) in [(&["-o", "out"][..], "out"), (&[][..], "runs/study")] {
         let mut first = vec!["sweep", "study.toml", "--quiet"];
         first.extend_from_slice(args);
         let o = rollcli(d, &first);
@@ -756,14 +796,16 @@ fn sweeping_into_a_finished_sweep_is_refused_without_force_and_leaves_it_untouch
 }
 
 #[test]
-fn an_output_directory_below_a_regular_file_is_a_runtime_failure_with_exit_1() {
+fn an_output_directory_below_a_regular_file_is_refused_by_sweep_and_fails_simulate() {
     let dir = small_study();
     let d = dir.path();
     std::fs::write(d.join("somefile"), "keep me").expect("file");
+    // sweep knows before any work that the directory cannot be made (exit 2);
+    // simulate finds out when it writes (exit 1).
     refused(
         d,
         &["sweep", "study.toml", "-o", "somefile/out", "--quiet"],
-        1,
+        2,
         &[
             "cannot create the output directory somefile/out",
             "Not a directory",

@@ -86,8 +86,7 @@ fn sim_strategy() -> impl Strategy<Value = SimSettings> {
                     capsize_threshold,
                     capsize_threshold_negative: None,
                     control,
-                    model: Default::default(),
-                    hull: Default::default(),
+                    ..SimSettings::new(dt, duration)
                 },
             )
         })
@@ -172,8 +171,12 @@ fn batch_strategy() -> impl Strategy<Value = (SimSettings, Vec<SampleParams>)> {
     })
 }
 
+/// The instruction sets this CPU runs (those it lacks are printed once, as skipped).
 fn available_isas() -> impl Iterator<Item = Isa> {
-    Isa::ALL.into_iter().filter(|i| i.is_available())
+    static ISAS: OnceLock<Vec<Isa>> = OnceLock::new();
+    ISAS.get_or_init(|| support::available_isas("props: every path"))
+        .clone()
+        .into_iter()
 }
 
 /// Runs the batch on the scalar path, checks every sample and every other path.
@@ -237,8 +240,12 @@ proptest! {
         prop_assert!(traj.t.windows(2).all(|w| w[0] < w[1]));
         prop_assert!(traj.omega.iter().all(|&w| (0.0..=p.actuator.omega_max).contains(&w)));
         prop_assert_eq!(traj.alpha.first().copied(), Some(p.initial.alpha));
+        // The kept points n = 0, every, 2 every, ... < steps, then the run's last point.
+        if !m.diverged {
+            prop_assert_eq!(traj.t.last().copied(), Some(m.run_time));
+        }
         if !m.capsized && !m.diverged {
-            prop_assert_eq!(traj.len() as u64, steps.div_ceil(every));
+            prop_assert_eq!(traj.len() as u64, steps.div_ceil(every) + 1);
         }
     }
 }

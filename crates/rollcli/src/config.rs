@@ -3,6 +3,7 @@
 //! All validation happens here, before any work starts. Errors name the file, the key,
 //! the value and what was expected; TOML errors carry line and column.
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use rollcore::studyfile;
@@ -49,13 +50,56 @@ pub enum ConfigError {
     },
 }
 
-/// Reads, overrides (`key=value` pairs) and validates a study file.
-pub fn load(path: &Path, overrides: &[String]) -> Result<Study, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
+/// The largest study file read: a study is a few kilobytes of TOML, and `/dev/zero` or
+/// a log given by mistake must not be read until memory runs out.
+pub const MAX_STUDY_BYTES: u64 = 16 << 20;
+
+/// Reads a study file of at most [`MAX_STUDY_BYTES`] as UTF-8 text.
+fn read_text(path: &Path) -> Result<String, ConfigError> {
+    let read = |cause| ConfigError::Read {
         path: path.into(),
         cause,
-    })?;
+    };
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_STUDY_BYTES + 1).read_to_end(&mut bytes))
+        .map_err(read)?;
+    if bytes.len() as u64 > MAX_STUDY_BYTES {
+        return Err(ConfigError::Parse {
+            path: path.into(),
+            message: format!(
+                "the file is larger than {} MiB; a study file is a few kilobytes of TOML (see examples/)",
+                MAX_STUDY_BYTES >> 20
+            ),
+        });
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        read(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "stream did not contain valid UTF-8 (at byte {})",
+                e.utf8_error().valid_up_to()
+            ),
+        ))
+    })
+}
+
+/// Reads, overrides (`key=value` pairs) and validates a study file.
+pub fn load(path: &Path, overrides: &[String]) -> Result<Study, ConfigError> {
+    load_with(path, overrides, |_| {})
+}
+
+/// [`load`], with `flags` applying the command line's own options to the study (e.g.
+/// `--samples` sets `output.samples`) before it is validated, so that the resolved study
+/// says everything that shaped the run.
+pub fn load_with(
+    path: &Path,
+    overrides: &[String],
+    flags: impl FnOnce(&mut StudySpec),
+) -> Result<Study, ConfigError> {
+    let text = read_text(path)?;
     let mut spec = parse(&text, path, overrides)?;
+    flags(&mut spec);
     // A GZ table in a CSV file is read relative to the study file and put inline.
     if let Some(csv) = studyfile::gz_csv(&spec).map(str::to_owned) {
         let file = path.parent().unwrap_or(Path::new("")).join(&csv);
@@ -102,14 +146,31 @@ pub fn parse(text: &str, path: &Path, overrides: &[String]) -> Result<StudySpec,
     }
     // Check the text as a whole first (emptiness, line and column), then override.
     studyfile::spec_from_text(text, "file").map_err(parse_err)?;
-    let mut table = studyfile::table_from_text(text).map_err(parse_err)?;
-    for arg in overrides {
-        studyfile::apply_override(&mut table, arg).map_err(|message| ConfigError::Override {
-            arg: arg.clone(),
-            message,
-        })?;
-    }
-    studyfile::spec_from_table(table).map_err(|e| parse_err(format!("after --set: {e}")))
+    let table = studyfile::table_from_text(text).map_err(parse_err)?;
+    studyfile::spec_with_overrides(table, overrides).map_err(|(arg, message)| {
+        if arg.is_empty() {
+            parse_err(format!("after --set: {message}"))
+        } else {
+            ConfigError::Override {
+                arg: printable(&arg),
+                message,
+            }
+        }
+    })
+}
+
+/// An override as the user typed it, with control characters escaped so that a message
+/// quoting it cannot move the cursor or ring the terminal.
+fn printable(arg: &str) -> String {
+    arg.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -154,7 +215,7 @@ k2 = 3
             ],
         )
         .unwrap();
-        assert_eq!(s.wave.omega, rollcore::Param::List(vec![0.6, 0.8]));
+        assert_eq!(s.wave.omega, Some(rollcore::Param::List(vec![0.6, 0.8])));
         assert_eq!(s.gains[0].k1, 4.0);
         assert_eq!(s.samples, 9);
         assert_eq!(s.sim.control_period, Some(0.01));

@@ -68,6 +68,9 @@ pub fn param_error_message(py: Python<'_>, message: String, e: &ParamError) -> P
             Some(PyFloat::new(py, *k1).into_any().unbind()),
             Some("beta + k1 > 0 and 1 + k2 > 0".to_string()),
         ),
+        ParamError::Missing { name, expected } => {
+            (Some(name.clone()), None, Some(expected.clone()))
+        }
         ParamError::NotMultipleOfStep { name, value, dt } => (
             Some(name.clone()),
             Some(PyFloat::new(py, *value).into_any().unbind()),
@@ -86,23 +89,36 @@ fn prefix(label: Option<&str>) -> String {
 /// Parses TOML text or a dict (`config`) into a validated study. `label` (the file's
 /// path, if any) starts every message, as in the CLI.
 pub fn load(py: Python<'_>, config: &Bound<'_, PyAny>, label: Option<&str>) -> PyResult<Study> {
+    load_with(py, config, label, &[], |_| {})
+}
+
+/// [`load`] with `key=value` overrides `sets` (as `rollcli --set`) and `flags` applying
+/// the call's own options to the study before it is validated.
+pub fn load_with(
+    py: Python<'_>,
+    config: &Bound<'_, PyAny>,
+    label: Option<&str>,
+    sets: &[String],
+    flags: impl FnOnce(&mut StudySpec),
+) -> PyResult<Study> {
+    let mut spec = load_spec(py, config, label, sets)?;
+    flags(&mut spec);
+    let pre = prefix(label);
+    Study::new(spec).map_err(|e| param_error(py, &pre, &e))
+}
+
+/// The study (TOML text or a dict) as written, with the overrides `sets` applied and a
+/// GZ table in a CSV file (`ship.gz.csv`) read and put inline: relative to the study
+/// file (its label), else to the working directory.
+pub fn load_spec(
+    py: Python<'_>,
+    config: &Bound<'_, PyAny>,
+    label: Option<&str>,
+    sets: &[String],
+) -> PyResult<StudySpec> {
+    let mut spec = spec_with_sets(py, config, label, sets)?;
     let pre = prefix(label);
     let parse = |message: String| config_error(py, format!("{pre}{message}"), None, None, None);
-    let mut spec: StudySpec = if let Ok(text) = config.cast::<PyString>() {
-        let text = text.to_cow()?;
-        let what = if label.is_some() { "file" } else { "study" };
-        studyfile::spec_from_text(&text, what).map_err(parse)?
-    } else if let Ok(dict) = config.cast::<PyDict>() {
-        let table = to_table(dict, "")?;
-        studyfile::spec_from_table(table).map_err(parse)?
-    } else {
-        return Err(PyTypeError::new_err(format!(
-            "config must be a path, a TOML string or a dict, not {}",
-            config.get_type().name()?
-        )));
-    };
-    // A GZ table in a CSV file: relative to the study file (its label), else to the
-    // working directory.
     if let Some(csv) = studyfile::gz_csv(&spec).map(str::to_owned) {
         let base = label
             .map(std::path::Path::new)
@@ -118,7 +134,44 @@ pub fn load(py: Python<'_>, config: &Bound<'_, PyAny>, label: Option<&str>) -> P
         })?;
         studyfile::inline_gz_csv(&mut spec, &table, &csv).map_err(parse)?;
     }
-    Study::new(spec).map_err(|e| param_error(py, &pre, &e))
+    Ok(spec)
+}
+
+/// The study (TOML text or a dict) as written, with the overrides `sets` applied.
+fn spec_with_sets(
+    py: Python<'_>,
+    config: &Bound<'_, PyAny>,
+    label: Option<&str>,
+    sets: &[String],
+) -> PyResult<StudySpec> {
+    let pre = prefix(label);
+    let parse = |message: String| config_error(py, format!("{pre}{message}"), None, None, None);
+    let table = if let Ok(text) = config.cast::<PyString>() {
+        let text = text.to_cow()?;
+        let what = if label.is_some() { "file" } else { "study" };
+        // Checked as a whole first (emptiness, line and column).
+        let spec = studyfile::spec_from_text(&text, what).map_err(parse)?;
+        if sets.is_empty() {
+            return Ok(spec);
+        }
+        studyfile::table_from_text(&text).map_err(parse)?
+    } else if let Ok(dict) = config.cast::<PyDict>() {
+        to_table(dict, "")?
+    } else {
+        return Err(PyTypeError::new_err(format!(
+            "config must be a path, a TOML string or a dict, not {}",
+            config.get_type().name()?
+        )));
+    };
+    studyfile::spec_with_overrides(table, sets).map_err(|(arg, message)| {
+        if arg.is_empty() {
+            let after = if sets.is_empty() { "" } else { "after set: " };
+            parse(format!("{after}{message}"))
+        } else {
+            let key = arg.split_once('=').map(|(k, _)| k.trim().to_string());
+            config_error(py, format!("set {arg}: {message}"), key, None, None)
+        }
+    })
 }
 
 fn to_table(dict: &Bound<'_, PyDict>, path: &str) -> PyResult<toml::Table> {

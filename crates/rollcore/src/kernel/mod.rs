@@ -12,6 +12,7 @@
 
 pub(crate) mod detailed;
 pub(crate) mod dispatch;
+pub(crate) mod exposure;
 pub(crate) mod hull;
 pub(crate) mod integrate;
 pub(crate) mod metrics;
@@ -19,8 +20,9 @@ pub(crate) mod paper;
 pub(crate) mod step;
 
 pub use dispatch::Isa;
-pub use integrate::{Derivative, State, rk4_step};
-pub use metrics::{OffMetrics, SampleMetrics};
+pub use exposure::ExposureMetrics;
+pub use integrate::{Derivative, State, kick, kick_rk4_kick, rk4_step};
+pub use metrics::{EndLanes, OffMetrics, SampleMetrics};
 
 use serde::{Deserialize, Serialize};
 
@@ -44,7 +46,10 @@ impl Kernel {
     /// The fastest kernel that computes `params` under `sim`: the paper's when neither the
     /// settings nor any sample use an option beyond the paper.
     pub fn for_samples(sim: &SimSettings, params: &[SampleParams]) -> Kernel {
-        if !sim.beyond_paper() && params.iter().all(SampleParams::has_paper_options) {
+        if !sim.beyond_paper()
+            && sim.exposure.is_none()
+            && params.iter().all(SampleParams::has_paper_options)
+        {
             Kernel::Paper
         } else {
             Kernel::Detailed
@@ -118,6 +123,10 @@ pub struct PointLanes<L> {
 
 /// Watches the sample points of a run (e.g. to record a trajectory).
 pub trait Observer<L: Lane> {
+    /// Whether the observer watches the points at all (false: the kernel skips the
+    /// bookkeeping of the last point).
+    const WATCHES: bool = true;
+
     /// Called at sample point `n` for the lanes still running.
     fn point(&mut self, n: u64, p: &PointLanes<L>);
 
@@ -125,6 +134,11 @@ pub trait Observer<L: Lane> {
     /// ω, arm a = A / |A|) instead of following (19)–(20).
     #[inline(always)]
     fn actuator_state(&mut self, _n: u64, _omega: L, _arm: L) {}
+
+    /// Called once after the run with each lane's last point: the end of the run, or the
+    /// interpolated capsize crossing (the last finite state of a divergence).
+    #[inline(always)]
+    fn end(&mut self, _end: &EndLanes<L>) {}
 }
 
 /// An observer that does nothing (compiled away).
@@ -132,6 +146,8 @@ pub trait Observer<L: Lane> {
 pub struct NoObserver;
 
 impl<L: Lane> Observer<L> for NoObserver {
+    const WATCHES: bool = false;
+
     #[inline(always)]
     fn point(&mut self, _: u64, _: &PointLanes<L>) {}
 }

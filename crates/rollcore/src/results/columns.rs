@@ -4,9 +4,17 @@
 //! when it is present and how it is computed. `summary.csv`, `samples.csv`, rollpy's
 //! arrays and the column dictionary ([`dictionary`]) all come from them, so their
 //! numbers and names agree exactly.
+//!
+//! One name for one quantity: a cell statistic of a sample metric is the metric's name
+//! and the statistic (`peak_abs_alpha` → `peak_abs_alpha_p99`, `settling_time` →
+//! `settling_time_p90`), and a quantity with the stabilizer off is its name and `_off`
+//! (`capsize_ci_low` → `capsize_ci_low_off`, `rms_alpha` → `rms_alpha_off`, whose mean is
+//! `rms_alpha_off_mean`).
 
 use crate::kernel::SampleMetrics;
 use crate::results::CellResult;
+use crate::results::rates::{ExposureSummary, LevelSummary};
+use crate::results::sampling::SamplingSummary;
 use crate::results::stats::worst_sample;
 use crate::study::Study;
 use crate::study::params;
@@ -77,18 +85,40 @@ pub enum Presence {
     Basin,
     /// Safe-basin studies with `sim.compare_off`.
     BasinCompareOff,
+    /// Studies with `[sampling]`.
+    Sampling,
+    /// Exposure studies (`[exposure]`).
+    Exposure,
+    /// Exposure studies of a ship with `ship.roll_period`.
+    ExposureShip,
+    /// Exposure studies with `exposure.horizon` or `exposure.horizon_hours`.
+    ExposureHorizon,
+    /// Exposure studies with at least i + 1 levels: the column of `exposure.levels[i]`.
+    Level(u8),
+    /// The same with `ship.roll_period`.
+    LevelShip(u8),
 }
 
 impl Presence {
     /// Whether `study` has the column.
     pub fn in_study(self, study: &Study) -> bool {
-        let off = study.sim().model.compare_off;
+        let sim = study.sim();
+        let off = sim.model.compare_off;
         let basin = !study.basin().is_empty();
+        let exposure = sim.exposure.as_ref();
+        let ship = sim.roll_period.is_some();
+        let levels = exposure.map_or(0, |e| e.levels().len());
         match self {
             Presence::Always => true,
             Presence::CompareOff => off,
             Presence::Basin => basin,
             Presence::BasinCompareOff => basin && off,
+            Presence::Sampling => study.spec().sampling.is_some(),
+            Presence::Exposure => exposure.is_some(),
+            Presence::ExposureShip => exposure.is_some() && ship,
+            Presence::ExposureHorizon => exposure.is_some_and(|e| e.horizon.is_some()),
+            Presence::Level(i) => usize::from(i) < levels,
+            Presence::LevelShip(i) => usize::from(i) < levels && ship,
         }
     }
 
@@ -99,6 +129,20 @@ impl Presence {
             Presence::CompareOff => "with sim.compare_off",
             Presence::Basin => "with [basin]",
             Presence::BasinCompareOff => "with [basin] and sim.compare_off",
+            Presence::Sampling => "with [sampling]",
+            Presence::Exposure => "with [exposure]",
+            Presence::ExposureShip => "with [exposure] and ship.roll_period",
+            Presence::ExposureHorizon => "with [exposure] and a horizon",
+            Presence::Level(_) => "with [exposure] and that many levels",
+            Presence::LevelShip(_) => "with [exposure], that many levels and ship.roll_period",
+        }
+    }
+
+    /// The exposure level a column belongs to, if it is one of a level's.
+    pub fn level(self) -> Option<usize> {
+        match self {
+            Presence::Level(i) | Presence::LevelShip(i) => Some(usize::from(i)),
+            _ => None,
         }
     }
 }
@@ -139,18 +183,53 @@ pub fn safe_fraction(n: u64, capsized: u64, diverged: u64) -> f64 {
 }
 
 macro_rules! columns {
-    ($t:ty: $( $name:literal, $kind:ident, $unit:literal, $label:literal, $presence:ident,
-       |$r:ident| $value:expr, $doc:literal; )*) => {
+    ($t:ty: $( $name:expr, $kind:ident, $unit:literal, $label:expr, $presence:expr,
+       |$r:ident| $value:expr, $doc:expr; )*) => {
         &[$(ColumnDef::<$t> {
             name: $name,
             kind: Kind::$kind,
             unit: $unit,
             label: $label,
             doc: $doc,
-            presence: Presence::$presence,
+            presence: {
+                #[allow(unused_imports)]
+                use Presence::*;
+                $presence
+            },
             value: |$r| $value,
         },)*]
     };
+}
+
+/// A float column's value from an optional number.
+fn opt(x: Option<f64>) -> Value {
+    x.map_or(Value::Missing, Value::Float)
+}
+
+/// The exposure statistics of a cell.
+fn exp(r: &CellResult) -> Option<&ExposureSummary> {
+    r.summary.exposure.as_ref()
+}
+
+/// The sampling statistics of a cell.
+fn smp(r: &CellResult) -> Option<&SamplingSummary> {
+    r.summary.sampling.as_ref()
+}
+
+/// The statistics of exposure level `i` of a cell.
+fn lvl(r: &CellResult, i: usize) -> Option<&LevelSummary> {
+    exp(r).and_then(|e| e.levels.get(i))
+}
+
+/// A level's up-crossing rate per hour of ship time.
+fn lvl_per_hour(r: &CellResult, i: usize) -> Value {
+    opt(exp(r).and_then(|e| Some(lvl(r, i)?.rate / e.hours_per_time_unit?)))
+}
+
+/// The up-crossings of exposure level `i` of a sample.
+fn sample_crossings(m: &SampleMetrics, i: usize) -> Value {
+    m.exposure
+        .map_or(Value::Missing, |e| Value::Int(e.upcrossings[i] as u64))
 }
 
 /// Statistic columns of the summary, after the cell's coordinates, in order.
@@ -173,19 +252,19 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
     "settled_fraction", Float, "", "settled fraction", Always,
         |r| Value::Float(r.summary.settled_fraction),
         "Fraction of the samples that settled.";
-    "settling_mean", Float, "1/ω0", "settling time, mean", Always,
+    "settling_time_mean", Float, "1/ω0", "settling time, mean", Always,
         |r| r.summary.settling_mean.into(),
         "Mean settling time over the settled samples (empty if none settled).";
-    "settling_p50", Float, "1/ω0", "settling time, median", Always,
+    "settling_time_p50", Float, "1/ω0", "settling time, median", Always,
         |r| r.summary.settling_p50.into(),
         "Median settling time over the settled samples (linear interpolation, type 7).";
-    "settling_p90", Float, "1/ω0", "p90 settling time", Always,
+    "settling_time_p90", Float, "1/ω0", "p90 settling time", Always,
         |r| r.summary.settling_p90.into(),
         "90th percentile of the settling time over the settled samples.";
-    "settling_p99", Float, "1/ω0", "p99 settling time", Always,
+    "settling_time_p99", Float, "1/ω0", "p99 settling time", Always,
         |r| r.summary.settling_p99.into(),
         "99th percentile of the settling time over the settled samples.";
-    "settling_max", Float, "1/ω0", "settling time, max", Always,
+    "settling_time_max", Float, "1/ω0", "settling time, max", Always,
         |r| r.summary.settling_max.into(),
         "Longest settling time over the settled samples.";
     "saturated_fraction_mean", Float, "", "saturated-time fraction, mean", Always,
@@ -206,7 +285,7 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
     "peak_omega_max", Float, "rad/s", "peak rotor speed, max", Always,
         |r| Value::Float(r.summary.peak_omega_max),
         "Largest peak rotor speed.";
-    "peak_alpha_p99", Float, "φv", "peak |α|, p99", Always,
+    "peak_abs_alpha_p99", Float, "φv", "peak |α|, p99", Always,
         |r| Value::Float(r.summary.peak_alpha_p99),
         "99th percentile of the samples' peak |α|.";
     "rms_alpha_mean", Float, "φv", "RMS α, mean", Always,
@@ -224,10 +303,10 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
     "capsize_probability_off", Float, "", "capsize probability, stabilizer off", CompareOff,
         |r| r.summary.off.as_ref().map_or(Value::Missing, |o| Value::Float(o.capsize_probability)),
         "capsized_off / n.";
-    "capsize_off_ci_low", Float, "", "capsize probability off, 95 % low", CompareOff,
+    "capsize_ci_low_off", Float, "", "capsize probability off, 95 % low", CompareOff,
         |r| r.summary.off.as_ref().map_or(Value::Missing, |o| Value::Float(o.capsize_ci_low)),
         "Lower end of its Wilson 95 % interval.";
-    "capsize_off_ci_high", Float, "", "capsize probability off, 95 % high", CompareOff,
+    "capsize_ci_high_off", Float, "", "capsize probability off, 95 % high", CompareOff,
         |r| r.summary.off.as_ref().map_or(Value::Missing, |o| Value::Float(o.capsize_ci_high)),
         "Upper end of its Wilson 95 % interval.";
     "diverged_off", Int, "", "diverged samples, stabilizer off", CompareOff,
@@ -247,6 +326,186 @@ pub const SUMMARY_STATS: &[ColumnDef<CellResult>] = columns! { CellResult:
             Value::Float(safe_fraction(r.summary.n, o.capsized, o.diverged))
         }),
         "The same with the stabilizer off.";
+    "stop_reason", Text, "", "why the cell stopped", Sampling,
+        |r| smp(r).map_or(Value::Missing, |s| Value::Text(s.stop_reason.name().to_string())),
+        "Why the cell stopped taking samples: relative_target or absolute_target (its 95 % interval was as narrow as sampling asks), sample_budget (samples ran out), step_budget (sampling.max_sample_steps ran out), or fixed (no target). n is the samples it used.";
+    "sample_steps", Float, "", "sample-steps simulated", Sampling,
+        |r| opt(smp(r).map(|s| s.sample_steps)),
+        "RK4 steps simulated for the cell: each run's simulated time over dt, summed (both runs with sim.compare_off).";
+    "capsize_cp_low", Float, "", "capsize probability, exact 95 % low", Sampling,
+        |r| opt(smp(r).map(|s| s.capsize_cp_low)),
+        "Lower end of the Clopper–Pearson (exact binomial) 95 % interval of the capsize probability.";
+    "capsize_cp_high", Float, "", "capsize probability, exact 95 % high", Sampling,
+        |r| opt(smp(r).map(|s| s.capsize_cp_high)),
+        "Upper end of the Clopper–Pearson 95 % interval of the capsize probability.";
+    "capsize_upper_95", Float, "", "capsize probability, one-sided 95 % bound", Sampling,
+        |r| opt(smp(r).map(|s| s.capsize_upper_95)),
+        "One-sided 95 % upper bound of the capsize probability (Clopper–Pearson; with no capsize 1 − 0.05^(1/n), just below the rule of three 3/n).";
+    "exposure_time", Float, "1/ω0", "exposure observed", Exposure,
+        |r| opt(exp(r).map(|e| e.exposure_time)),
+        "Time observed after the burn-in, summed over the records (a record ends at its capsize).";
+    "exposure_hours", Float, "h", "exposure observed, hours", ExposureShip,
+        |r| opt(exp(r).and_then(|e| Some(e.exposure_time * e.hours_per_time_unit?))),
+        "The same in hours of ship time (one plant time unit is ship.roll_period / 2π seconds).";
+    "capsizes_exposed", Int, "", "capsizes after the burn-in", Exposure,
+        |r| exp(r).map_or(Value::Missing, |e| Value::Int(e.capsized)),
+        "Capsizes after the burn-in: the events of the capsize rate.";
+    "burn_in_capsizes", Int, "", "capsizes in the burn-in", Exposure,
+        |r| exp(r).map_or(Value::Missing, |e| Value::Int(e.burn_in_capsizes)),
+        "Capsizes during the burn-in, not counted in the rate (more than a few mean the burn-in is too short or the start too far from the stationary roll).";
+    "capsize_rate", Float, "per 1/ω0", "capsize rate", Exposure,
+        |r| opt(exp(r).and_then(|e| e.rate).map(|x| x.rate)),
+        "Capsizes after the burn-in per unit of exposure, capsizes_exposed / exposure_time.";
+    "capsize_rate_ci_low", Float, "per 1/ω0", "capsize rate, 95 % low", Exposure,
+        |r| opt(exp(r).and_then(|e| e.rate).map(|x| x.low)),
+        "Lower end of the exact Poisson (Garwood) 95 % interval of the capsize rate.";
+    "capsize_rate_ci_high", Float, "per 1/ω0", "capsize rate, 95 % high", Exposure,
+        |r| opt(exp(r).and_then(|e| e.rate).map(|x| x.high)),
+        "Upper end of the Garwood 95 % interval of the capsize rate.";
+    "capsize_rate_upper_95", Float, "per 1/ω0", "capsize rate, one-sided 95 % bound", Exposure,
+        |r| opt(exp(r).and_then(|e| e.rate).map(|x| x.upper_95)),
+        "One-sided 95 % upper bound of the capsize rate (Garwood; −ln 0.05 / exposure_time with no capsize).";
+    "capsize_rate_per_hour", Float, "per h", "capsize rate per hour", ExposureShip,
+        |r| opt(exp(r).and_then(ExposureSummary::rate_per_hour).map(|x| x.rate)),
+        "The capsize rate per hour of ship time, capsize_rate × 3600 · 2π / ship.roll_period.";
+    "capsize_rate_per_hour_ci_low", Float, "per h", "capsize rate per hour, 95 % low", ExposureShip,
+        |r| opt(exp(r).and_then(ExposureSummary::rate_per_hour).map(|x| x.low)),
+        "Lower end of its Garwood 95 % interval.";
+    "capsize_rate_per_hour_ci_high", Float, "per h", "capsize rate per hour, 95 % high", ExposureShip,
+        |r| opt(exp(r).and_then(ExposureSummary::rate_per_hour).map(|x| x.high)),
+        "Upper end of its Garwood 95 % interval.";
+    "capsize_rate_per_hour_upper_95", Float, "per h", "capsize rate per hour, one-sided 95 % bound", ExposureShip,
+        |r| opt(exp(r).and_then(ExposureSummary::rate_per_hour).map(|x| x.upper_95)),
+        "Its one-sided 95 % upper bound.";
+    "capsize_probability_horizon", Float, "", "P(capsize within the horizon)", ExposureHorizon,
+        |r| opt(exp(r).and_then(|e| e.horizon).map(|h| h.0)),
+        "Probability of at least one capsize within the exposure horizon T, 1 − exp(−capsize_rate · T).";
+    "capsize_probability_horizon_ci_low", Float, "", "P(capsize within the horizon), 95 % low", ExposureHorizon,
+        |r| opt(exp(r).and_then(|e| e.horizon).map(|h| h.1)),
+        "Lower end of its 95 % interval (the rate's Garwood bounds mapped through 1 − exp(−r T)).";
+    "capsize_probability_horizon_ci_high", Float, "", "P(capsize within the horizon), 95 % high", ExposureHorizon,
+        |r| opt(exp(r).and_then(|e| e.horizon).map(|h| h.2)),
+        "Upper end of its 95 % interval.";
+    concat!("upcrossings_", 0), Int, "", concat!("up-crossings of level ", 0), Level(0),
+        |r| lvl(r, 0).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 0, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 0), Float, "per 1/ω0", concat!("up-crossing rate of level ", 0), Level(0),
+        |r| opt(lvl(r, 0).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 0, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 0, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 0, ", 95 % low"), Level(0),
+        |r| opt(lvl(r, 0).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
+    concat!("upcrossing_rate_", 0, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 0, ", 95 % high"), Level(0),
+        |r| opt(lvl(r, 0).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 0, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 0, " per hour"), LevelShip(0),
+        |r| lvl_per_hour(r, 0),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 1), Int, "", concat!("up-crossings of level ", 1), Level(1),
+        |r| lvl(r, 1).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 1, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 1), Float, "per 1/ω0", concat!("up-crossing rate of level ", 1), Level(1),
+        |r| opt(lvl(r, 1).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 1, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 1, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 1, ", 95 % low"), Level(1),
+        |r| opt(lvl(r, 1).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
+    concat!("upcrossing_rate_", 1, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 1, ", 95 % high"), Level(1),
+        |r| opt(lvl(r, 1).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 1, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 1, " per hour"), LevelShip(1),
+        |r| lvl_per_hour(r, 1),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 2), Int, "", concat!("up-crossings of level ", 2), Level(2),
+        |r| lvl(r, 2).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 2, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 2), Float, "per 1/ω0", concat!("up-crossing rate of level ", 2), Level(2),
+        |r| opt(lvl(r, 2).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 2, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 2, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 2, ", 95 % low"), Level(2),
+        |r| opt(lvl(r, 2).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
+    concat!("upcrossing_rate_", 2, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 2, ", 95 % high"), Level(2),
+        |r| opt(lvl(r, 2).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 2, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 2, " per hour"), LevelShip(2),
+        |r| lvl_per_hour(r, 2),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 3), Int, "", concat!("up-crossings of level ", 3), Level(3),
+        |r| lvl(r, 3).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 3, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 3), Float, "per 1/ω0", concat!("up-crossing rate of level ", 3), Level(3),
+        |r| opt(lvl(r, 3).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 3, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 3, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 3, ", 95 % low"), Level(3),
+        |r| opt(lvl(r, 3).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
+    concat!("upcrossing_rate_", 3, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 3, ", 95 % high"), Level(3),
+        |r| opt(lvl(r, 3).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 3, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 3, " per hour"), LevelShip(3),
+        |r| lvl_per_hour(r, 3),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 4), Int, "", concat!("up-crossings of level ", 4), Level(4),
+        |r| lvl(r, 4).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 4, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 4), Float, "per 1/ω0", concat!("up-crossing rate of level ", 4), Level(4),
+        |r| opt(lvl(r, 4).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 4, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 4, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 4, ", 95 % low"), Level(4),
+        |r| opt(lvl(r, 4).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
+    concat!("upcrossing_rate_", 4, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 4, ", 95 % high"), Level(4),
+        |r| opt(lvl(r, 4).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 4, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 4, " per hour"), LevelShip(4),
+        |r| lvl_per_hour(r, 4),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 5), Int, "", concat!("up-crossings of level ", 5), Level(5),
+        |r| lvl(r, 5).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 5, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 5), Float, "per 1/ω0", concat!("up-crossing rate of level ", 5), Level(5),
+        |r| opt(lvl(r, 5).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 5, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 5, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 5, ", 95 % low"), Level(5),
+        |r| opt(lvl(r, 5).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
+    concat!("upcrossing_rate_", 5, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 5, ", 95 % high"), Level(5),
+        |r| opt(lvl(r, 5).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 5, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 5, " per hour"), LevelShip(5),
+        |r| lvl_per_hour(r, 5),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 6), Int, "", concat!("up-crossings of level ", 6), Level(6),
+        |r| lvl(r, 6).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 6, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 6), Float, "per 1/ω0", concat!("up-crossing rate of level ", 6), Level(6),
+        |r| opt(lvl(r, 6).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 6, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 6, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 6, ", 95 % low"), Level(6),
+        |r| opt(lvl(r, 6).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
+    concat!("upcrossing_rate_", 6, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 6, ", 95 % high"), Level(6),
+        |r| opt(lvl(r, 6).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 6, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 6, " per hour"), LevelShip(6),
+        |r| lvl_per_hour(r, 6),
+        "The up-crossing rate per hour of ship time.";
+    concat!("upcrossings_", 7), Int, "", concat!("up-crossings of level ", 7), Level(7),
+        |r| lvl(r, 7).map_or(Value::Missing, |l| Value::Int(l.upcrossings as u64)),
+        concat!("Up-crossings α_n < a ≤ α_(n+1) of the level a = exposure.levels[", 7, "] after the burn-in, over every record.");
+    concat!("upcrossing_rate_", 7), Float, "per 1/ω0", concat!("up-crossing rate of level ", 7), Level(7),
+        |r| opt(lvl(r, 7).map(|l| l.rate)),
+        concat!("Up-crossings of exposure.levels[", 7, "] per unit of exposure (compare Rice's rate).");
+    concat!("upcrossing_rate_", 7, "_ci_low"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 7, ", 95 % low"), Level(7),
+        |r| opt(lvl(r, 7).and_then(|l| l.low)),
+        "Lower end of its between-record 95 % interval (the ratio estimator's, honest when crossings come in clumps; empty with one record; with no crossing the exact Poisson interval, 0 to −ln 0.025 / exposure_time).";
+    concat!("upcrossing_rate_", 7, "_ci_high"), Float, "per 1/ω0", concat!("up-crossing rate of level ", 7, ", 95 % high"), Level(7),
+        |r| opt(lvl(r, 7).and_then(|l| l.high)),
+        "Upper end of its between-record 95 % interval.";
+    concat!("upcrossing_rate_", 7, "_per_hour"), Float, "per h", concat!("up-crossing rate of level ", 7, " per hour"), LevelShip(7),
+        |r| lvl_per_hour(r, 7),
+        "The up-crossing rate per hour of ship time.";
 };
 
 /// Metric columns of the sample table, after the cell, the sample and the draws, in
@@ -263,12 +522,12 @@ pub const SAMPLE_METRICS: &[ColumnDef<SampleMetrics>] = columns! { SampleMetrics
     "settling_time", Float, "1/ω0", "settling time", Always, |m| m.settling_time.into(),
         "The last entry into the band, interpolated (empty if not settled).";
     "peak_abs_alpha", Float, "φv", "peak |α|", Always, |m| Value::Float(m.peak_abs_alpha),
-        "Largest |α| on the sample points.";
+        "Largest |α| on the sample points; for a capsized run the crossing value, the threshold.";
     "rms_alpha", Float, "φv", "RMS α", Always, |m| Value::Float(m.rms_alpha),
-        "Root mean square of α on the sample points up to the end (or the stop).";
+        "Root mean square of α over the run, √(∫α² dt / run_time), by the trapezoid rule on the sample points: to the end, or to the interpolated capsize (α = the threshold there).";
     "saturated_fraction", Float, "", "saturated-time fraction", Always,
         |m| Value::Float(m.saturated_fraction),
-        "Fraction of the steps whose command, at the step's start, was beyond the actuator's reach.";
+        "Fraction of the run time during which the command (at each step's start) was beyond the actuator's reach; a capsized run's last step counts up to the crossing.";
     "saturation_episodes", Int, "", "saturation episodes", Always,
         |m| Value::Int(u64::from(m.saturation_episodes)),
         "Number of separate saturated intervals.";
@@ -276,7 +535,7 @@ pub const SAMPLE_METRICS: &[ColumnDef<SampleMetrics>] = columns! { SampleMetrics
         "Largest rotor speed ω reached.";
     "control_effort", Float, "plant units² · 1/ω0", "∫u² dt", Always,
         |m| Value::Float(m.control_effort),
-        "Control effort ∫u² dt of the delivered torque (RK4 quadrature).";
+        "Control effort ∫u² dt of the delivered torque (RK4 quadrature), to the end or to the interpolated capsize.";
     "run_time", Float, "1/ω0", "run time", Always, |m| Value::Float(m.run_time),
         "Simulated time: the duration, or the time of the stop.";
     "final_alpha", Float, "φv", "final α", Always, |m| Value::Float(m.final_alpha),
@@ -298,6 +557,36 @@ pub const SAMPLE_METRICS: &[ColumnDef<SampleMetrics>] = columns! { SampleMetrics
     "rms_alpha_off", Float, "φv", "RMS α, stabilizer off", CompareOff,
         |m| m.off.map(|o| o.rms_alpha).into(),
         "RMS α with the stabilizer off.";
+    "exposure_time", Float, "1/ω0", "exposure observed", Exposure,
+        |m| opt(m.exposure.map(|e| e.exposure_time)),
+        "Time observed after the burn-in: to the end of the record or to its capsize (0 if it capsized during the burn-in).";
+    "burn_in_capsize", Bool, "", "capsized in the burn-in", Exposure,
+        |m| Value::Bool(m.exposure.is_some_and(|e| e.burn_in_capsize)),
+        "It capsized during the burn-in (not counted in the rate).";
+    concat!("upcrossings_", 0), Int, "", concat!("up-crossings of level ", 0), Level(0),
+        |m| sample_crossings(m, 0),
+        concat!("Up-crossings of exposure.levels[", 0, "] after the burn-in.");
+    concat!("upcrossings_", 1), Int, "", concat!("up-crossings of level ", 1), Level(1),
+        |m| sample_crossings(m, 1),
+        concat!("Up-crossings of exposure.levels[", 1, "] after the burn-in.");
+    concat!("upcrossings_", 2), Int, "", concat!("up-crossings of level ", 2), Level(2),
+        |m| sample_crossings(m, 2),
+        concat!("Up-crossings of exposure.levels[", 2, "] after the burn-in.");
+    concat!("upcrossings_", 3), Int, "", concat!("up-crossings of level ", 3), Level(3),
+        |m| sample_crossings(m, 3),
+        concat!("Up-crossings of exposure.levels[", 3, "] after the burn-in.");
+    concat!("upcrossings_", 4), Int, "", concat!("up-crossings of level ", 4), Level(4),
+        |m| sample_crossings(m, 4),
+        concat!("Up-crossings of exposure.levels[", 4, "] after the burn-in.");
+    concat!("upcrossings_", 5), Int, "", concat!("up-crossings of level ", 5), Level(5),
+        |m| sample_crossings(m, 5),
+        concat!("Up-crossings of exposure.levels[", 5, "] after the burn-in.");
+    concat!("upcrossings_", 6), Int, "", concat!("up-crossings of level ", 6), Level(6),
+        |m| sample_crossings(m, 6),
+        concat!("Up-crossings of exposure.levels[", 6, "] after the burn-in.");
+    concat!("upcrossings_", 7), Int, "", concat!("up-crossings of level ", 7), Level(7),
+        |m| sample_crossings(m, 7),
+        concat!("Up-crossings of exposure.levels[", 7, "] after the burn-in.");
 };
 
 /// The SI unit of a [`ShipColumn`], from the plant unit of its base column.
@@ -348,32 +637,32 @@ pub struct ShipColumn {
 /// The summary's columns in degrees and seconds (studies with `[ship]`).
 pub const SHIP_SUMMARY: &[ShipColumn] = &[
     ShipColumn {
-        name: "settling_mean_s",
-        of: "settling_mean",
+        name: "settling_time_s_mean",
+        of: "settling_time_mean",
         unit: ShipUnit::Seconds,
         label: "settling time, mean",
     },
     ShipColumn {
-        name: "settling_p50_s",
-        of: "settling_p50",
+        name: "settling_time_s_p50",
+        of: "settling_time_p50",
         unit: ShipUnit::Seconds,
         label: "settling time, median",
     },
     ShipColumn {
-        name: "settling_p90_s",
-        of: "settling_p90",
+        name: "settling_time_s_p90",
+        of: "settling_time_p90",
         unit: ShipUnit::Seconds,
         label: "p90 settling time",
     },
     ShipColumn {
-        name: "settling_p99_s",
-        of: "settling_p99",
+        name: "settling_time_s_p99",
+        of: "settling_time_p99",
         unit: ShipUnit::Seconds,
         label: "p99 settling time",
     },
     ShipColumn {
-        name: "settling_max_s",
-        of: "settling_max",
+        name: "settling_time_s_max",
+        of: "settling_time_max",
         unit: ShipUnit::Seconds,
         label: "settling time, max",
     },
@@ -390,7 +679,7 @@ pub const SHIP_SUMMARY: &[ShipColumn] = &[
         label: "RMS roll, mean",
     },
     ShipColumn {
-        name: "rms_roll_off_deg_mean",
+        name: "rms_roll_deg_off_mean",
         of: "rms_alpha_off_mean",
         unit: ShipUnit::Degrees,
         label: "RMS roll off, mean",
@@ -442,19 +731,19 @@ pub const SHIP_SAMPLES: &[ShipColumn] = &[
         label: "final roll rate",
     },
     ShipColumn {
-        name: "capsize_time_off_s",
+        name: "capsize_time_s_off",
         of: "capsize_time_off",
         unit: ShipUnit::Seconds,
         label: "capsize time, stabilizer off",
     },
     ShipColumn {
-        name: "peak_roll_off_deg",
+        name: "peak_roll_deg_off",
         of: "peak_abs_alpha_off",
         unit: ShipUnit::Degrees,
         label: "peak |roll|, stabilizer off",
     },
     ShipColumn {
-        name: "rms_roll_off_deg",
+        name: "rms_roll_deg_off",
         of: "rms_alpha_off",
         unit: ShipUnit::Degrees,
         label: "RMS roll, stabilizer off",
@@ -663,10 +952,23 @@ pub fn dictionary(study: &Study) -> Vec<ColumnInfo> {
         }
         v
     };
+    // A level's columns also say which level they count.
+    let meaning = |c_doc: &str, presence: Presence| -> String {
+        match (presence.level(), study.sim().exposure.as_ref()) {
+            (Some(i), Some(e)) => format!("{c_doc} Here exposure.levels[{i}] = {}.", e.levels()[i]),
+            _ => c_doc.to_string(),
+        }
+    };
     let mut out = coordinates("summary", false);
-    out.extend(
-        summary_stats(study).map(|c| info("summary", c.name, c.kind, c.unit, c.doc.to_string())),
-    );
+    out.extend(summary_stats(study).map(|c| {
+        info(
+            "summary",
+            c.name,
+            c.kind,
+            c.unit,
+            meaning(c.doc, c.presence),
+        )
+    }));
     out.extend(coordinates("samples", true));
     for d in study.dims() {
         let p = params::find(d);
@@ -678,9 +980,15 @@ pub fn dictionary(study: &Study) -> Vec<ColumnInfo> {
             format!("Drawn for the sample: {}", p.map_or("", |p| p.doc)),
         ));
     }
-    out.extend(
-        sample_metrics(study).map(|c| info("samples", c.name, c.kind, c.unit, c.doc.to_string())),
-    );
+    out.extend(sample_metrics(study).map(|c| {
+        info(
+            "samples",
+            c.name,
+            c.kind,
+            c.unit,
+            meaning(c.doc, c.presence),
+        )
+    }));
     // The ship's columns go after each table's: move the summary's before the samples'.
     let ship_info = |table, c: &ShipColumn| {
         info(
@@ -709,6 +1017,95 @@ pub fn dictionary(study: &Study) -> Vec<ColumnInfo> {
     out.extend(
         ship_columns(study, SHIP_SAMPLES, &metrics).map(|(c, _, _)| ship_info("samples", c)),
     );
+    out
+}
+
+/// The column dictionary in general, as a Markdown table (the README's): the coordinate
+/// columns, then every statistic of the summary and metric of the samples, with its
+/// type, unit, meaning and the studies that have it.
+pub fn markdown_table() -> String {
+    let esc = |s: &str| s.replace('|', "\\|");
+    let mut out =
+        String::from("| table | column | type | unit | meaning |\n|---|---|---|---|---|\n");
+    let mut row = |table: &str, name: &str, kind: &str, unit: &str, meaning: String| {
+        let unit = if unit.is_empty() {
+            String::new()
+        } else {
+            esc(unit)
+        };
+        out.push_str(&format!(
+            "| {table} | `{name}` | {kind} | {unit} | {} |\n",
+            esc(&meaning)
+        ));
+    };
+    row("both", "cell", "int", "", "Cell index.".into());
+    row(
+        "samples",
+        "sample",
+        "int",
+        "",
+        "Sample index within the cell.".into(),
+    );
+    row(
+        "both",
+        "gains",
+        "text",
+        "",
+        "Name of the cell's gain set.".into(),
+    );
+    row(
+        "both",
+        "*axis key*",
+        "float",
+        "the parameter's",
+        "One column per grid axis, named by its key (e.g. `wave.omega`): the cell's value.".into(),
+    );
+    row(
+        "samples",
+        "*drawn key*",
+        "float",
+        "the parameter's",
+        "One column per parameter drawn per sample (and a basin's `initial.alpha`, `initial.rate`): the sample's value.".into(),
+    );
+    let when = |p: Presence| match p.describe() {
+        "" => String::new(),
+        w => format!(" ({w})"),
+    };
+    for c in SUMMARY_STATS {
+        row(
+            "summary",
+            c.name,
+            c.kind.name(),
+            c.unit,
+            format!("{}{}", c.doc, when(c.presence)),
+        );
+    }
+    for c in SAMPLE_METRICS {
+        row(
+            "samples",
+            c.name,
+            c.kind.name(),
+            c.unit,
+            format!("{}{}", c.doc, when(c.presence)),
+        );
+    }
+    for (table, ship) in [("summary", SHIP_SUMMARY), ("samples", SHIP_SAMPLES)] {
+        for c in ship {
+            row(
+                table,
+                c.name,
+                Kind::Float.name(),
+                c.unit.symbol(),
+                format!(
+                    "{} in {}: `{}` converted with the ship's scales (studies with `{}` and a ship's plant, ship.displacement and ship.gm).",
+                    c.label,
+                    c.unit.symbol(),
+                    c.of,
+                    c.of
+                ),
+            );
+        }
+    }
     out
 }
 
@@ -810,6 +1207,44 @@ mod tests {
         }
         for c in SHIP_SAMPLES {
             assert!(SAMPLE_METRICS.iter().any(|s| s.name == c.of), "{}", c.name);
+        }
+    }
+
+    #[test]
+    fn one_quantity_has_one_name_across_the_tables() {
+        // The ship's columns in degrees and seconds follow the same rules.
+        let metrics: Vec<&str> = SAMPLE_METRICS
+            .iter()
+            .map(|c| c.name)
+            .chain(SHIP_SAMPLES.iter().map(|c| c.name))
+            .collect();
+        let stats: Vec<&str> = SUMMARY_STATS
+            .iter()
+            .map(|c| c.name)
+            .chain(SHIP_SUMMARY.iter().map(|c| c.name))
+            .collect();
+        for name in &stats {
+            for suffix in ["_mean", "_p50", "_p90", "_p99", "_max"] {
+                if let Some(base) = name.strip_suffix(suffix) {
+                    assert!(
+                        metrics.contains(&base),
+                        "summary column {name} is a statistic of `{base}`, which is no sample metric"
+                    );
+                }
+            }
+        }
+        for table in [&stats, &metrics] {
+            for name in table.iter().filter(|n| n.contains("_off")) {
+                let base = name.strip_suffix("_off").or_else(|| {
+                    // A statistic of an off quantity: `rms_alpha_off_mean`.
+                    let (quantity, _) = name.rsplit_once('_')?;
+                    quantity.strip_suffix("_off")
+                });
+                let base =
+                    base.unwrap_or_else(|| panic!("{name}: `_off` ends the quantity's name"));
+                let known = table.contains(&base) || metrics.contains(&base);
+                assert!(known, "{name}: no column `{base}` with the stabilizer on");
+            }
         }
     }
 

@@ -4,11 +4,11 @@
 //! [`super::validate`] calls them in its order; every error names the key, the value
 //! and what was expected.
 
-use crate::error::{ParamError, short};
+use crate::error::{ParamError, check_above, short};
 use crate::model::controller::Law;
 use crate::model::hull::{Envelope, Gust, HullModel, Modulation};
 use crate::model::restoring::RestoringCurve;
-use crate::model::sea::MAX_COMPONENTS;
+use crate::model::sea::{MAX_COMPONENTS, SeaModel};
 use crate::model::ship::{ShipCurve, ShipData, ShipPlant, ShipScales};
 use crate::study::params::{PARAMS, ParamDefault, ParamId};
 use crate::study::spec::{
@@ -66,9 +66,35 @@ fn ship_plant(spec: &StudySpec) -> Result<Option<ShipPlant>, ParamError> {
     let Some(sh) = &spec.ship else {
         return Ok(None);
     };
+    let keys = sh.plant_keys();
+    if keys.is_empty() {
+        // A ship given by its roll period only: the time unit, and a plant in plant units.
+        return match sh.roll_period {
+            None => Err(ParamError::missing(
+                "ship.roll_period",
+                "the ship's natural roll period in seconds (or its plant: ship.displacement, ship.gm and ship.gz)",
+            )),
+            Some(t) => check_above("ship.roll_period", t, 0.0, false).map(|()| None),
+        };
+    }
+    let need = |key: &str, value: Option<f64>, what: &str| {
+        value.ok_or_else(|| {
+            ParamError::missing(
+                key,
+                format!(
+                    "{what}, which the ship's plant needs beside {}",
+                    keys.join(", ")
+                ),
+            )
+        })
+    };
     let data = ShipData {
-        displacement_t: sh.displacement,
-        gm_m: sh.gm,
+        displacement_t: need(
+            "ship.displacement",
+            sh.displacement,
+            "the displacement in tonnes",
+        )?,
+        gm_m: need("ship.gm", sh.gm, "the metacentric height GM in metres")?,
         roll_period_s: sh.roll_period,
         roll_inertia_kgm2: sh.roll_inertia,
         roll_gyradius_m: sh.roll_gyradius,
@@ -483,11 +509,18 @@ pub(super) fn check_options(spec: &StudySpec, hull: &HullModel) -> Result<(), Pa
                 "the encounter frequency of the modulation (× ω0; or, with [ship], parametric.encounter_omega_rad_s)",
             ));
         }
-        if hull.envelope == Envelope::Wave && !spec.wave.spectrum.is_irregular() {
+        if hull.envelope == Envelope::Wave && !spec.wave.spectrum.has_spectrum() {
             return Err(ParamError::invalid(
                 "parametric.envelope",
                 "\"wave\"",
                 "an irregular [wave] (wave.spectrum = \"jonswap\" or \"pierson_moskowitz\") whose envelope to follow; in head seas give the envelope a sea of its own, { spectrum = \"jonswap\" }",
+            ));
+        }
+        if hull.envelope == Envelope::Wave && spec.wave.model == SeaModel::Markov {
+            return Err(ParamError::invalid(
+                "parametric.envelope",
+                "\"wave\"",
+                "a [wave] of spectral components (wave.model = \"random_phase\" or \"random_amplitude\"): a Markov sea has no components whose envelope to follow",
             ));
         }
     }

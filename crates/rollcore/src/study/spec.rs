@@ -12,7 +12,7 @@ use crate::dist::Distribution;
 use crate::model::actuator_dynamics::ActuatorModel;
 use crate::model::controller::Law;
 use crate::model::hull::Modulation;
-use crate::model::sea::Spectrum;
+use crate::model::sea::{SeaModel, Spectrum};
 use crate::model::wave::WaveKind;
 
 /// One parameter of the study: fixed, a grid axis, or a per-sample distribution.
@@ -38,6 +38,12 @@ pub enum Param {
 
 impl Param {
     /// The grid values of an axis (None for fixed values and distributions).
+    ///
+    /// A range's values are the f64s nearest the exact values from + i (to − from) /
+    /// (steps − 1) of the decimals `from` and `to` as written (their shortest round-trip
+    /// forms): `{ from = 0.6, to = 1.2, steps = 7 }` gives exactly 0.6, 0.7, ..., 1.2, as
+    /// if each had been typed. Bounds too long for exact integer arithmetic fall back to
+    /// the floating-point formula.
     pub fn axis_values(&self) -> Option<Vec<f64>> {
         match *self {
             Param::List(ref v) => Some(v.clone()),
@@ -50,7 +56,9 @@ impl Param {
                             // Exactly `to`: the formula can overshoot it by an ulp.
                             to
                         } else {
-                            from + (to - from) * (i as f64 / (steps - 1) as f64)
+                            decimal_point(from, to, i, steps - 1).unwrap_or_else(|| {
+                                from + (to - from) * (i as f64 / (steps - 1) as f64)
+                            })
                         }
                     })
                     .collect(),
@@ -73,6 +81,68 @@ impl Param {
             }
         }
     }
+}
+
+/// `x` as an integer mantissa m and a number of decimals k, x = m / 10^k, from its
+/// shortest round-trip decimal form; None when that does not fit.
+fn decimal_parts(x: f64) -> Option<(i128, u32)> {
+    if !x.is_finite() {
+        return None;
+    }
+    let text = format!("{x}");
+    let (negative, digits) = match text.strip_prefix('-') {
+        Some(rest) => (true, rest),
+        None => (false, text.as_str()),
+    };
+    let (int, frac) = digits.split_once('.').unwrap_or((digits, ""));
+    if int.len() + frac.len() > 36 {
+        return None;
+    }
+    let m: i128 = format!("{int}{frac}").parse().ok()?;
+    Some((if negative { -m } else { m }, frac.len() as u32))
+}
+
+/// The f64 nearest from + i (to − from) / d for the decimals of `from` and `to`, computed
+/// exactly in integers: the rational (A d + i (B − A)) / (d 10^K) written out to 40
+/// significant digits (exact when it is a finite decimal) and parsed, which rounds
+/// correctly. None when the integers would overflow.
+fn decimal_point(from: f64, to: f64, i: u64, d: u64) -> Option<f64> {
+    let (a, ka) = decimal_parts(from)?;
+    let (b, kb) = decimal_parts(to)?;
+    let k = ka.max(kb);
+    let scale = |m: i128, km: u32| m.checked_mul(10i128.checked_pow(k - km)?);
+    let (a, b) = (scale(a, ka)?, scale(b, kb)?);
+    let (i, d) = (i128::from(i), i128::from(d));
+    let num = a
+        .checked_mul(d)?
+        .checked_add(i.checked_mul(b.checked_sub(a)?)?)?;
+    let den = d.checked_mul(10i128.checked_pow(k)?)?;
+    // Long division of |num| by den: the integer part, then decimals.
+    let mut text = String::new();
+    if num < 0 {
+        text.push('-');
+    }
+    let n = num.unsigned_abs();
+    let den = den.unsigned_abs();
+    text.push_str(&(n / den).to_string());
+    text.push('.');
+    let mut r = n % den;
+    let mut significant = text.trim_start_matches(['-', '0', '.']).len();
+    while r != 0 && significant < 40 {
+        r = r.checked_mul(10)?;
+        let digit = r / den;
+        r %= den;
+        text.push(char::from(b'0' + digit as u8));
+        if significant > 0 || digit != 0 {
+            significant += 1;
+        }
+    }
+    if r != 0 {
+        // Not a finite decimal: a last digit that is not 0 keeps an exact tie from
+        // rounding the wrong way.
+        text.push('1');
+    }
+    text.parse().ok()
 }
 
 impl fmt::Display for Param {
@@ -384,15 +454,19 @@ impl<'de> Deserialize<'de> for RestoringSpec {
 }
 
 /// The ship section: physical data from which the plant is made dimensionless (see
-/// [`crate::ShipScales`]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// [`crate::ShipScales`]). With only `roll_period` it gives the time unit (rates and
+/// exposures per hour) and the plant stays as written in plant units; with the
+/// displacement and GM it is the ship's plant.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShipSpec {
     /// Displacement Δ (t).
-    pub displacement: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub displacement: Option<f64>,
     /// Metacentric height GM (m).
-    pub gm: f64,
-    /// Natural roll period (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gm: Option<f64>,
+    /// Natural roll period T_n (s): one plant time unit (1/ω0) is T_n / (2π) seconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub roll_period: Option<f64>,
     /// Roll inertia with added inertia, I44 + A44 (kg·m²).
@@ -425,6 +499,32 @@ pub struct ShipSpec {
     /// Cubic damping B3 (N·m·s³/rad³).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub damping_b3: Option<Param>,
+}
+
+impl ShipSpec {
+    /// The keys of the ship's plant (all but `roll_period`) that are given.
+    pub fn plant_keys(&self) -> Vec<&'static str> {
+        [
+            ("ship.displacement", self.displacement.is_some()),
+            ("ship.gm", self.gm.is_some()),
+            ("ship.roll_inertia", self.roll_inertia.is_some()),
+            ("ship.roll_gyradius", self.roll_gyradius.is_some()),
+            ("ship.gz", self.gz.is_some()),
+            ("ship.restoring", self.restoring.is_some()),
+            (
+                "ship.vanishing_angle_deg",
+                self.vanishing_angle_deg.is_some(),
+            ),
+            ("ship.damping_zeta", self.damping_zeta.is_some()),
+            ("ship.damping_b1", self.damping_b1.is_some()),
+            ("ship.damping_n", self.damping_n.is_some()),
+            ("ship.damping_b2", self.damping_b2.is_some()),
+            ("ship.damping_b3", self.damping_b3.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(k, given)| given.then_some(k))
+        .collect()
+    }
 }
 
 /// A preset curve scaled to a ship's vanishing angle.
@@ -658,10 +758,12 @@ impl GustKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaveSpec {
-    /// Moment amplitude F.
-    pub amplitude: Param,
-    /// Frequency ratio Ω.
-    pub omega: Param,
+    /// Moment amplitude F (required unless the sea is white noise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub amplitude: Option<Param>,
+    /// Frequency ratio Ω (required unless the sea is white noise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub omega: Option<Param>,
     /// Start phase φ0 (rad).
     #[serde(default = "zero")]
     pub phase: Param,
@@ -678,6 +780,20 @@ pub struct WaveSpec {
     /// Components of an irregular sea (default 64).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub components: Option<u32>,
+    /// Two-sided spectral density S0 of a white-noise moment (`spectrum = "white_noise"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub s0: Option<Param>,
+    /// How an irregular sea is realised: random phases (the default), random amplitudes
+    /// and phases, or a Markov shaping filter.
+    #[serde(default, skip_serializing_if = "is_random_phase")]
+    pub model: SeaModel,
+    /// States of a Markov sea's shaping filter (2, 4, 6 or 8; default 8).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub filter_order: Option<u32>,
+}
+
+fn is_random_phase(m: &SeaModel) -> bool {
+    *m == SeaModel::RandomPhase
 }
 
 fn is_regular(k: &WaveKind) -> bool {
@@ -884,6 +1000,53 @@ impl Default for OutputSpec {
     }
 }
 
+/// Exposure mode: each sample is one long stationary record; after a burn-in, its
+/// capsizes and up-crossings are counted over the exposure time.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExposureSpec {
+    /// Time discarded at the start of each record (a whole multiple of sim.dt, below
+    /// sim.duration); the exposure is the rest of the record.
+    #[serde(default)]
+    pub burn_in: f64,
+    /// Roll levels whose up-crossings are counted after the burn-in (at most 8,
+    /// increasing, below sim.capsize_threshold).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub levels: Vec<f64>,
+    /// An exposure time T (plant units) for the probability of at least one capsize in
+    /// it, 1 − exp(−r T).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon: Option<f64>,
+    /// The same exposure time in hours of ship time (needs ship.roll_period).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub horizon_hours: Option<f64>,
+}
+
+/// Sequential sampling: blocks of samples in index order until the capsize estimate's
+/// 95 % interval is as narrow as asked, or a budget runs out. `samples` is the budget.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SamplingSpec {
+    /// Stop once the 95 % interval's half-width is at most this fraction of the
+    /// estimate (the capsize probability, or in exposure mode the capsize rate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relative_half_width: Option<f64>,
+    /// Stop once the half-width is at most this (a probability, or a rate per plant
+    /// time unit in exposure mode).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub absolute_half_width: Option<f64>,
+    /// Samples per block: the rule looks at the counts after each whole block.
+    #[serde(default = "default_block")]
+    pub block: u64,
+    /// A budget of sample-steps per cell (steps actually simulated, in whole blocks).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_sample_steps: Option<f64>,
+}
+
+fn default_block() -> u64 {
+    64
+}
+
 /// A study file, as the user writes it (the TOML schema of `rollcli sweep`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -934,4 +1097,63 @@ pub struct StudySpec {
     /// Outputs to write.
     #[serde(default)]
     pub output: OutputSpec,
+    /// Exposure mode: long stationary records with a burn-in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure: Option<ExposureSpec>,
+    /// Sequential sampling with exact intervals.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampling: Option<SamplingSpec>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn range(from: f64, to: f64, steps: u64) -> Vec<f64> {
+        Param::Range { from, to, steps }
+            .axis_values()
+            .expect("an axis")
+    }
+
+    #[test]
+    fn a_range_of_decimals_gives_the_decimals_as_typed() {
+        // Each value must be the f64 that the decimal literal parses to, bit for bit.
+        let typed = |v: &[&str]| {
+            v.iter()
+                .map(|s| s.parse::<f64>().unwrap())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            range(0.6, 1.2, 7),
+            typed(&["0.6", "0.7", "0.8", "0.9", "1.0", "1.1", "1.2"])
+        );
+        assert_eq!(
+            range(0.0, 1.0, 11),
+            typed(&[
+                "0", "0.1", "0.2", "0.3", "0.4", "0.5", "0.6", "0.7", "0.8", "0.9", "1"
+            ])
+        );
+        assert_eq!(range(-0.3, 0.3, 3), typed(&["-0.3", "0", "0.3"]));
+        assert_eq!(range(0.05, 0.2, 4), typed(&["0.05", "0.1", "0.15", "0.2"]));
+        assert_eq!(
+            range(10.0, 20.0, 5),
+            typed(&["10", "12.5", "15", "17.5", "20"])
+        );
+        assert_eq!(range(1e-3, 3e-3, 3), typed(&["0.001", "0.002", "0.003"]));
+        // The floating-point formula misses some of them (the reason for the integers).
+        let formula: Vec<f64> = (0..7).map(|i| 0.6 + 0.6 * (i as f64 / 6.0)).collect();
+        assert_ne!(formula, range(0.6, 1.2, 7));
+    }
+
+    #[test]
+    fn a_range_that_is_no_finite_decimal_gives_the_nearest_f64() {
+        // 1/3 and 2/3: the nearest f64s are the correctly rounded quotients.
+        assert_eq!(range(0.0, 1.0, 4), [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0]);
+        assert_eq!(range(0.0, 2.0, 8)[1], 2.0 / 7.0);
+        // Ends too long for the integers fall back to the formula, still ending at `to`.
+        let v = range(1e-300, 1e300, 3);
+        assert_eq!((v[0], v[2]), (1e-300, 1e300));
+        assert!(v[1].is_finite() && v[1] > 0.0);
+        assert_eq!(range(0.5, 2.5, 1), [0.5]);
+    }
 }
