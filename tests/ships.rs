@@ -164,3 +164,78 @@ fn linear_and_quadratic_damping_decay_along_the_equivalent_linear_envelope() {
     // One peak per half period π over 80 time units.
     assert!(peaks >= 24, "{peaks} peaks");
 }
+
+/// The monodromy matrix Φ(T) of α'' + β α' + (1 + h cos(Ωe τ)) α = 0 over one period
+/// T = 2π/Ωe, by the kernel (linear preset, no controller, RK4 at T/2000): its columns
+/// are the states at T from (1, 0) and (0, 1).
+fn mathieu_monodromy(beta: f64, h: f64, omega_e: f64) -> [[f64; 2]; 2] {
+    let period = std::f64::consts::TAU / omega_e;
+    let dt = period / 2000.0;
+    let column = |alpha0: f64, rate0: f64| {
+        let text = format!(
+            "seed = 1\nsamples = 1\n\
+             [sim]\ndt = {dt:?}\nduration = {:?}\ncapsize_threshold = 10.0\ncapsize_threshold_negative = -10.0\n\
+             [plant]\nbeta = {beta:?}\nrestoring = \"linear\"\n\
+             [parametric]\ngm_amplitude_ratio = {h:?}\nencounter_omega = {omega_e:?}\n\
+             [wave]\namplitude = 0.0\nomega = 1.0\n\
+             [initial]\nalpha = {alpha0:?}\nrate = {rate0:?}\n\
+             [controller]\nlaw = \"off\"\n{ACTUATOR}",
+            2000.0 * dt
+        );
+        let tr = trajectory(&text, 2000);
+        let last = tr.t.len() - 1;
+        assert!((tr.t[last] - period).abs() < 1e-9 * period, "{}", tr.t[last]);
+        [tr.alpha[last], tr.rate[last]]
+    };
+    let (a, b) = (column(1.0, 0.0), column(0.0, 1.0));
+    [[a[0], b[0]], [a[1], b[1]]]
+}
+
+/// The largest modulus of the Floquet multipliers, the roots of μ² − tr Φ μ + det Φ = 0.
+fn largest_multiplier(phi: [[f64; 2]; 2]) -> f64 {
+    let tr = phi[0][0] + phi[1][1];
+    let det = phi[0][0] * phi[1][1] - phi[0][1] * phi[1][0];
+    let disc = tr * tr - 4.0 * det;
+    if disc >= 0.0 {
+        (tr.abs() + disc.sqrt()) / 2.0
+    } else {
+        det.sqrt()
+    }
+}
+
+#[test]
+fn the_linear_parametric_ship_loses_stability_on_the_ince_strutt_first_tongue() {
+    // The damped Mathieu equation α'' + β α' + (1 + h cos(Ωe τ)) α = 0 is unstable iff
+    // |tr Φ(T)| > 1 + e^{−βT} (Liouville: det Φ = e^{−βT}). h_crit(Ωe), the first
+    // tongue's boundary for β = 0.05, from an independent DOP853 monodromy at rtol 1e-13
+    // and brentq at xtol 1e-15 (fixed-step RK4 at 4096 steps per period agrees to all 10
+    // digits). Just inside and outside it, at (1 ∓ 10⁻³) h_crit, max|μ| is 1 ∓ δ with
+    // δ = 7.9e-5 at Ωe = 2 and 3.8e-4, 4.1e-4 at Ωe = 2.1, 1.9 (an independent RK4 of the
+    // same equation); RK4 at T/2000 errs on μ by at most 5.9e-12 (measured against the
+    // DOP853 multipliers at five points of the chart), seven orders below δ, so the
+    // bracket must hold. det Φ is e^{−βT} to 5e-14 in that RK4; 1e-9 allows for the
+    // kernel's other rounding (the modulation's cos by recurrence) with a wide margin.
+    let beta = 0.05;
+    for (omega_e, h_crit) in [
+        (1.90, 0.2199979542),
+        (2.00, 0.1000136708),
+        (2.10, 0.2277665691),
+    ] {
+        let period = std::f64::consts::TAU / omega_e;
+        for (factor, unstable) in [(0.999, false), (1.001, true)] {
+            let phi = mathieu_monodromy(beta, factor * h_crit, omega_e);
+            let det = phi[0][0] * phi[1][1] - phi[0][1] * phi[1][0];
+            assert!(
+                (det - (-beta * period).exp()).abs() < 1e-9,
+                "Ωe = {omega_e}: det Φ = {det}, e^(−βT) = {}",
+                (-beta * period).exp()
+            );
+            let mu = largest_multiplier(phi);
+            assert_eq!(
+                mu > 1.0,
+                unstable,
+                "Ωe = {omega_e}, h = {factor} h_crit: max|μ| = {mu}"
+            );
+        }
+    }
+}

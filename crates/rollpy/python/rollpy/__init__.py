@@ -9,6 +9,8 @@ The Rust engine of ``rollcli`` (rollcore), from Python, with the same numbers:
 - :func:`run_batch` simulates per-sample parameter arrays of your own design (SALib,
   ``scipy.stats.qmc``, ...) on all cores.
 - :func:`validate` checks a study and tells its size.
+- :func:`fit_roll_decay` fits linear, quadratic (and cubic) damping to a roll-decay
+  record, with the fit's uncertainty.
 - :mod:`rollpy.distributed` runs a sweep on a Dask cluster, with the local result.
 - ``result.plot`` (:mod:`rollpy.plot`) draws a sweep's heatmaps, settling-time
   distributions and saturation curves with matplotlib (``pip install matplotlib``; in a
@@ -58,6 +60,8 @@ __all__ = [
     "simulate",
     "run_batch",
     "validate",
+    "fit_roll_decay",
+    "DecayFit",
     "BATCH_KEYS",
     "__version__",
 ]
@@ -605,3 +609,107 @@ def run_batch(
         inputs, int(n), allow_unstable=bool(allow_unstable), threads=_threads(threads), **settings
     )
     return out
+
+
+@dataclass
+class DecayFit:
+    """A roll-decay record's damping, fitted by :func:`fit_roll_decay`.
+
+    The model is φ'' + β φ' + β2 |φ'| φ' + β3 φ'³ + c φ = 0 in the record's own units
+    (plant units for a rollpy trajectory: then c is 1 and β, β2, β3 are ``plant.beta``,
+    ``plant.beta2``, ``plant.beta3``; in radians and seconds, β = B1/(I44 + A44) and so
+    on, and c = ω0²).
+
+    Attributes:
+        beta: linear damping β.
+        beta2: quadratic damping β2.
+        beta3: cubic damping β3 (0 and not fitted unless ``cubic=True``).
+        stiffness: c, the linear restoring per unit inertia (ω0²).
+        stderr: the standard error of each fitted coefficient (keys ``beta``, ``beta2``,
+            ``beta3`` if fitted, ``stiffness``): √(s² (XᵀX)⁻¹) with s² the residual
+            variance, as for independent residuals.
+        covariance: the covariance of the fitted coefficients in that order, s² (XᵀX)⁻¹.
+        sensitivity: √((XᵀX)⁻¹) on the diagonal, per coefficient: a residual vector e
+            moves coefficient k by at most sensitivity[k] · ‖e‖ (Cauchy–Schwarz), so an
+            error bound on the record's derivatives bounds the coefficients.
+        residual_rms: RMS of φ'' + model over the points fitted.
+        points: how many points were fitted (the record's, less two at each end).
+    """
+
+    beta: float
+    beta2: float
+    beta3: float
+    stiffness: float
+    stderr: dict[str, float]
+    covariance: np.ndarray
+    sensitivity: dict[str, float]
+    residual_rms: float
+    points: int
+
+
+def fit_roll_decay(t: Any, phi: Any, *, cubic: bool = False) -> DecayFit:
+    """Fits linear, quadratic (and with ``cubic`` cubic) damping to a roll-decay record.
+
+    The record φ(t), free decay from a heel, sampled at uniform times ``t``, is
+    differentiated by the five-point central stencils (errors s⁴ φ⁽⁵⁾/30 and
+    s⁴ φ⁽⁶⁾/90 for a spacing s), and φ'' + β φ' + β2 |φ'| φ' + β3 φ'³ + c φ = 0 is
+    fitted by linear least squares in (β, β2, [β3,] c) over the interior points. Sample
+    the record finely (s ω0 ≤ 0.1 makes the stencils' relative error below 4e-6); a
+    measured record should be low-pass filtered first, since the stencils amplify noise
+    by about 5/s² on φ''.
+
+    Args:
+        t: times, 1-D, uniformly spaced and increasing.
+        phi: roll angles at those times, 1-D, finite.
+        cubic: also fit β3.
+
+    Raises:
+        ValueError: the arrays are not 1-D of one length, have fewer than 12 points,
+            are not finite, or the times are not uniform and increasing; or the record
+            does not determine the coefficients (e.g. a record at rest).
+    """
+    tt = np.asarray(t, dtype=np.float64)
+    pp = np.asarray(phi, dtype=np.float64)
+    if tt.ndim != 1 or pp.ndim != 1 or tt.shape != pp.shape:
+        raise ValueError(f"t and phi must be 1-D of one length, not {tt.shape} and {pp.shape}")
+    if tt.size < 12:
+        raise ValueError(f"t has {tt.size} points: expected at least 12 (the stencils use 5)")
+    for name, a in (("t", tt), ("phi", pp)):
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise ValueError(f"{name}[{bad[0]}] = {a[bad[0]]}: expected a finite number")
+    steps = np.diff(tt)
+    s = (tt[-1] - tt[0]) / (tt.size - 1)
+    if not s > 0.0 or np.max(np.abs(steps - s)) > 1e-9 * max(s, abs(tt[-1])):
+        i = int(np.argmax(np.abs(steps - s)))
+        raise ValueError(
+            f"t[{i + 1}] - t[{i}] = {steps[i]}: expected uniformly spaced, increasing times "
+            f"(spacing {s})"
+        )
+    d1 = (-pp[4:] + 8.0 * pp[3:-1] - 8.0 * pp[1:-3] + pp[:-4]) / (12.0 * s)
+    d2 = (-pp[4:] + 16.0 * pp[3:-1] - 30.0 * pp[2:-2] + 16.0 * pp[1:-3] - pp[:-4]) / (12.0 * s * s)
+    names = ["beta", "beta2"] + (["beta3"] if cubic else []) + ["stiffness"]
+    columns = [d1, np.abs(d1) * d1] + ([d1**3] if cubic else []) + [pp[2:-2]]
+    x = np.column_stack(columns)
+    y = -d2
+    n, k = x.shape
+    gram = x.T @ x
+    if np.linalg.matrix_rank(x) < k:
+        raise ValueError("the record does not determine the damping (is it a decay from a heel?)")
+    inv = np.linalg.inv(gram)
+    coef = inv @ (x.T @ y)
+    r = y - x @ coef
+    s2 = float(r @ r) / (n - k)
+    cov = inv * s2
+    values = dict(zip(names, (float(c) for c in coef)))
+    return DecayFit(
+        beta=values["beta"],
+        beta2=values["beta2"],
+        beta3=values.get("beta3", 0.0),
+        stiffness=values["stiffness"],
+        stderr={m: float(math.sqrt(cov[i, i])) for i, m in enumerate(names)},
+        covariance=cov,
+        sensitivity={m: float(math.sqrt(inv[i, i])) for i, m in enumerate(names)},
+        residual_rms=float(math.sqrt(float(r @ r) / n)),
+        points=int(n),
+    )
