@@ -102,9 +102,14 @@ def test_polars_reads_real_types_and_nulls(out: Path) -> None:
     assert (s["settling_time"].is_null() == ~s["settled"]).all()
 
 
+# pandas 2 parses floats exactly only with float_precision="round_trip"; pandas 3 does by
+# default and deprecates the argument.
+EXACT_FLOATS = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+
+
 def test_parquet_holds_exactly_the_csv_values(out: Path) -> None:
     for table in ("summary", "samples"):
-        csv = pd.read_csv(out / f"{table}.csv", float_precision="round_trip")
+        csv = pd.read_csv(out / f"{table}.csv", **EXACT_FLOATS)
         parquet = pd.read_parquet(out / f"{table}.parquet")
         assert list(parquet.columns) == list(csv.columns)
         for name in csv.columns:
