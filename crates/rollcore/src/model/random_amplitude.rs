@@ -190,4 +190,113 @@ mod tests {
             assert!((mean - 1.0).abs() < 0.063, "component {k}: {mean}");
         }
     }
+
+    /// Points of `records` records (sample indices 0..records of stream seed 5), each at
+    /// `times` times t_j = j Δ, whose value exceeds each level in absolute value: the
+    /// random-amplitude sea (`gaussian`) or today's deterministic amplitudes of the same
+    /// frequencies and phases. The record is advanced from point to point by rotating
+    /// each component's phasor a e^(i(ω t + φ)) by e^(iωΔ): after 256 rotations the
+    /// phasors carry ≲ 256 ε of relative round-off, 10⁻¹³ of σ, far below any level's
+    /// resolution of the tail.
+    fn tail_counts(
+        s: &SeaState,
+        gaussian: bool,
+        records: u32,
+        times: usize,
+        delta: f64,
+        levels: &[f64],
+    ) -> Vec<u64> {
+        let v = bin_variances(s);
+        let norm = s.normalisation();
+        let n = s.components as usize;
+        let (mut re, mut im) = (vec![0.0; n], vec![0.0; n]);
+        let (mut rc, mut rs) = (vec![0.0; n], vec![0.0; n]);
+        let mut counts = vec![0u64; levels.len()];
+        for r in 0..records {
+            let phases = Stream::new(5, 0, r, Purpose::SeaPhases);
+            let record = if gaussian {
+                realize_random_amplitude(
+                    s,
+                    &phases,
+                    &Stream::new(5, 0, r, Purpose::SeaAmplitudes),
+                    &v,
+                )
+            } else {
+                s.realize_normalised(&phases, norm)
+            };
+            for (k, w) in record.iter().enumerate() {
+                re[k] = w.amplitude * libm::cos(w.phase);
+                im[k] = w.amplitude * libm::sin(w.phase);
+                rc[k] = libm::cos(w.omega * delta);
+                rs[k] = libm::sin(w.omega * delta);
+            }
+            for _ in 0..times {
+                // X(t) = Σ a sin(ω t + φ) = Σ Im(phasor).
+                let x: f64 = im.iter().sum::<f64>().abs();
+                for (c, &l) in counts.iter_mut().zip(levels) {
+                    *c += u64::from(x > l);
+                }
+                for k in 0..n {
+                    let (a, b) = (re[k], im[k]);
+                    re[k] = a * rc[k] - b * rs[k];
+                    im[k] = a * rs[k] + b * rc[k];
+                }
+            }
+        }
+        counts
+    }
+
+    #[test]
+    fn the_records_tail_is_the_normal_laws_at_four_and_five_sigma() {
+        // Σ v_i = m0 for every jitter, so, given the frequencies, each X(t_j) is exactly
+        // N(0, σ²), σ = A_s/2: the count K of points with |X| > xσ over R records × M
+        // times has mean μ = R M · 2Φ̄(x) exactly, 2Φ̄(4) = 6.334248e-5 and
+        // 2Φ̄(5) = 5.733031e-7. Points of one record are dependent: (X(t_i), X(t_j)) is
+        // bivariate normal with ρ = Σ v_i cos(ω_i (t_i − t_j))/m0, and
+        // Var K = R [M p(1 − p) + 2 Σ_l (M − l) E g(ρ_l)] with g the excess joint
+        // exceedance (Owen's T), averaged over the jitter: for PM, N = 64, M = 256,
+        // Δ ω_p = 8.5 it gives the dispersion D = Var K / μ = 1.186 at 4σ and 1.020 at
+        // 5σ (docs/rare_events.md §C.4); 1.2 and 1.03 are used. The counts of different
+        // records are independent, so K is close to normal (μ ≥ 30): accept
+        // |K − μ| ≤ 4 √(D μ), a false alarm below 10⁻⁴ per level.
+        //
+        // Power: today's deterministic amplitudes have 0.316 and 0.027 of the Gaussian
+        // tail at 4σ and 5σ (Gil–Pelaez, §C.3), so on the same phases they expect
+        // 0.316 μ and 0.027 μ, outside both bands; the last assertion checks that the
+        // 4σ band rejects them.
+        let s = SeaState {
+            spectrum: Spectrum::PiersonMoskowitz,
+            significant_amplitude: 0.2,
+            peak_omega: 0.85,
+            components: 64,
+            ramp_time: 0.0,
+        };
+        let sigma = 0.1;
+        let (records, times) = (1u32 << 18, 256);
+        let levels = [4.0 * sigma, 5.0 * sigma];
+        let points = f64::from(records) * times as f64;
+        let mu = [
+            points * 6.334_248_366_623_993e-5,
+            points * 5.733_031_437_583_892e-7,
+        ];
+        let disp = [1.2, 1.03];
+        let k = tail_counts(&s, true, records, times, 10.0, &levels);
+        for i in 0..2 {
+            let band = 4.0 * (disp[i] * mu[i]).sqrt();
+            assert!(
+                (k[i] as f64 - mu[i]).abs() <= band,
+                "|X| > {}σ: {} points, expected {} ± {band}",
+                4 + i,
+                k[i],
+                mu[i]
+            );
+        }
+        let det = tail_counts(&s, false, records / 8, times, 10.0, &levels[..1]);
+        let (mu8, band8) = (mu[0] / 8.0, 4.0 * (disp[0] * mu[0] / 8.0).sqrt());
+        assert!(
+            (det[0] as f64) < mu8 - band8,
+            "deterministic amplitudes: {} points at 4σ, Gaussian band {mu8} ± {band8}",
+            det[0]
+        );
+    }
 }
