@@ -833,4 +833,84 @@ mod tests {
             vv.sqrt()
         );
     }
+
+    #[test]
+    fn the_stepped_record_has_the_filters_variance_and_autocovariance() {
+        // The lanes' record (stationary start, exact half-step transition and noise
+        // factor, AS 241 normals) against the filter's closed-form covariance from the
+        // independent scipy computation above: at ω_p = 1, Var M = m0 = A_s²/4 and
+        // Cov(M(t), M(t + 2)) = R(2) = −0.5403589 m0 (PM) and −0.5041867 m0 (JONSWAP
+        // 3.3). R = 2¹⁵ samples in lanes of 8, half of the lanes PM and half JONSWAP
+        // (so that neighbouring lanes have different filters and noise ranks), h = 0.2:
+        // the transition is exact for any step. M is read at t = 0 (the stationary
+        // start), 2, 40 and 42; by t = 40 the start has decayed to e^(−a1 t) ≤ 10⁻³ of
+        // the covariance (slowest section a1 = 0.17), so the variance there is the one
+        // the noise factor sustains.
+        //
+        // Tolerance: the record is exactly Gaussian with mean 0, so for R' = 2¹⁴ samples
+        // of one sea the estimator (1/R') Σ X² of m0 has variance 2 m0²/R' (standard
+        // error 1.1 %) and (1/R') Σ X Y of R(2) has variance (1 + ρ²) m0²/R' (0.89 % of
+        // m0 at ρ = −0.54). Accept 4 standard errors (false alarm 6·10⁻⁵ each). A noise
+        // factor off by √2, or a full step where a half step belongs (R(4) = +0.14 m0 in
+        // place of R(2)), fails by far.
+        let (a_s, dt) = (0.2, 0.2);
+        let m0 = 0.25 * a_s * a_s;
+        let r = 1u32 << 15;
+        let lanes = 8;
+        let gammas: [f64; 8] = [1.0, 3.3, 1.0, 3.3, 1.0, 3.3, 1.0, 3.3];
+        let waves = [RegularWave {
+            amplitude: a_s,
+            omega: 1.0,
+            phase: 0.0,
+            ramp_time: 0.0,
+        }; 8];
+        let reads = [0u64, 10, 200, 210];
+        // Per sea (0: PM, 1: JONSWAP): Σ X² at each read, Σ X(0) X(2), Σ X(40) X(42).
+        let mut sq = [[0.0f64; 4]; 2];
+        let mut lag = [[0.0f64; 2]; 2];
+        for batch in 0..r / lanes {
+            let keys: Vec<SampleKey> = (0..lanes)
+                .map(|i| SampleKey {
+                    seed: 9,
+                    cell: 0,
+                    sample: batch * lanes + i,
+                })
+                .collect();
+            let mut sea = MarkovSeaLanes::<crate::lane::F64x8>::new(8, &gammas, &waves, &keys, dt);
+            let mut got = [[0.0f64; 8]; 4];
+            for n in 0..=reads[3] {
+                let [m, _, _] = sea.step(n, n as f64 * dt);
+                if let Some(j) = reads.iter().position(|&x| x == n) {
+                    got[j] = m.0;
+                }
+            }
+            for i in 0..8 {
+                let g = i % 2;
+                for j in 0..4 {
+                    sq[g][j] += got[j][i] * got[j][i];
+                }
+                lag[g][0] += got[0][i] * got[1][i];
+                lag[g][1] += got[2][i] * got[3][i];
+            }
+        }
+        let per_sea = f64::from(r / 2);
+        for (g, r2) in [(0, -0.540_358_930_864_878_5), (1, -0.504_186_726_263_746_4)] {
+            let var_band = 4.0 * (2.0 / per_sea).sqrt();
+            for (j, s) in sq[g].iter().enumerate() {
+                let v = s / per_sea / m0;
+                assert!(
+                    (v - 1.0).abs() <= var_band,
+                    "sea {g}, read {j}: Var M / m0 = {v}"
+                );
+            }
+            let cov_band = 4.0 * ((1.0 + r2 * r2) / per_sea).sqrt();
+            for (j, s) in lag[g].iter().enumerate() {
+                let c = s / per_sea / m0;
+                assert!(
+                    (c - r2).abs() <= cov_band,
+                    "sea {g}, lag pair {j}: R(2)/m0 = {c} vs {r2}"
+                );
+            }
+        }
+    }
 }
