@@ -548,3 +548,200 @@ fn report_leads_with_the_physics_marks_partial_averages_and_the_clipped_command(
     let legend = text_of(worst);
     assert!(legend.contains("commanded u_cmd (15): "), "{legend}");
 }
+
+/// The y of an SVG `<text>` whose content is `label` (a tick of the y axis), in pixels.
+fn tick_y(figure: roxmltree::Node<'_, '_>, label: &str) -> f64 {
+    figure
+        .descendants()
+        .filter(|n| n.tag_name().name() == "text" && text_of(*n).trim() == label)
+        .find_map(|n| n.attribute("y")?.parse().ok())
+        .unwrap_or_else(|| panic!("no tick {label}"))
+}
+
+/// A white-noise exposure study with a ship and sequential sampling, stabilizer off and
+/// on at three noise levels: cells that capsize often, rarely, and not at all.
+const EXPOSURE_STUDY: &str = r#"
+seed = 3
+samples = 128
+[sim]
+dt = 0.05
+duration = 200.0
+[plant]
+beta = 0.1
+[wave]
+spectrum = "white_noise"
+s0 = [0.001, 0.003, 0.006]
+[actuator]
+mass = 15.0
+arm = 3.0
+eccentricity = 1.0
+omega_max = 50.0
+torque_scale = 1.0e6
+[ship]
+roll_period = 10.0
+[exposure]
+burn_in = 20.0
+[sampling]
+relative_half_width = 0.3
+block = 64
+[[gains]]
+name = "off"
+k1 = 0.0
+k2 = 0.0
+law = "off"
+[[gains]]
+name = "pd"
+k1 = 1.0
+k2 = 1.0
+law = "no_feedforward"
+"#;
+
+/// The exposure figure draws every cell's rate per hour where summary.csv has it, on a
+/// logarithmic axis, with its interval, and a cell without a capsize as its one-sided
+/// bound with an arrow down; the sequential figure draws each cell's samples, open where
+/// a budget ran out.
+#[test]
+fn exposure_rates_are_drawn_on_a_log_axis_with_intervals_and_bounds() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = sweep(dir.path(), EXPOSURE_STUDY);
+    let o = report(dir.path(), &["s", "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, rows) = read_csv(&out.join("summary.csv"));
+    let col = |k: &str| header.iter().position(|h| h == k).expect(k);
+    let num = |r: &Vec<String>, k: &str| -> f64 { r[col(k)].parse().expect(k) };
+    let text = std::fs::read_to_string(out.join("report.html")).expect("report");
+    let doc = roxmltree::Document::parse_with_options(
+        &text,
+        roxmltree::ParsingOptions {
+            allow_dtd: true,
+            ..Default::default()
+        },
+    )
+    .expect("well-formed");
+    let ids = figure_ids(&doc);
+    assert!(
+        ids.contains(&"capsize-rate".to_owned()) && ids.contains(&"samples-used".to_owned()),
+        "{ids:?}"
+    );
+    let figure = |id: &str| {
+        elements(&doc, "figure")
+            .into_iter()
+            .find(|f| f.attribute("id") == Some(id))
+            .expect(id)
+    };
+    let attr = |n: roxmltree::Node<'_, '_>, a: &str| -> f64 {
+        n.attribute(a).and_then(|v| v.parse().ok()).expect(a)
+    };
+
+    // The rate figure. Its y axis is logarithmic: the decade ticks are equally spaced
+    // (to the pixel rounding of their positions), and every drawn estimate sits at
+    // y(1e0) − log10(rate) · (one decade) within 1.5 px (two roundings to whole pixels).
+    let f = figure("capsize-rate");
+    assert!(text_of(f).contains("capsize rate per hour (per h)"));
+    let (y0, y1, y2) = (tick_y(f, "1e0"), tick_y(f, "1e1"), tick_y(f, "1e2"));
+    let decade = y0 - y1;
+    assert!(
+        decade > 20.0 && ((y1 - y2) - decade).abs() <= 1.0,
+        "{y0} {y1} {y2}"
+    );
+    let at = |v: f64| y0 - v.log10() * decade;
+    let circles: Vec<(f64, f64)> = f
+        .descendants()
+        .filter(|n| n.tag_name().name() == "circle")
+        .map(|n| (attr(n, "cx"), attr(n, "cy")))
+        .collect();
+    let arrows: Vec<f64> = f
+        .descendants()
+        .filter(|n| n.tag_name().name() == "polygon")
+        .map(|n| {
+            // The arrow's head starts 14 px below the bound's bar.
+            let first = n
+                .attribute("points")
+                .expect("points")
+                .split([',', ' '])
+                .nth(1);
+            first.and_then(|y| y.parse::<f64>().ok()).expect("y") - 14.0
+        })
+        .collect();
+    // Vertical segments (x, y_top, y_bottom): the intervals' bars.
+    let bars: Vec<(f64, f64, f64)> = f
+        .descendants()
+        .filter(|n| n.tag_name().name() == "polyline")
+        .filter_map(|n| {
+            let p: Vec<f64> = n
+                .attribute("points")?
+                .split([',', ' '])
+                .filter_map(|v| v.parse().ok())
+                .collect();
+            (p.len() == 4 && p[0] == p[2] && p[1] != p[3])
+                .then(|| (p[0], p[1].min(p[3]), p[1].max(p[3])))
+        })
+        .collect();
+    let (mut seen, mut bounds) = (0, 0);
+    for r in &rows {
+        if num(r, "capsizes_exposed") == 0.0 {
+            bounds += 1;
+            let want = at(num(r, "capsize_rate_per_hour_upper_95"));
+            assert!(
+                arrows.iter().any(|y| (y - want).abs() <= 1.5),
+                "cell {}: no bound at y {want} ({arrows:?})",
+                r[col("cell")]
+            );
+        } else {
+            seen += 1;
+            let want = at(num(r, "capsize_rate_per_hour"));
+            assert!(
+                circles.iter().any(|c| (c.1 - want).abs() <= 1.5),
+                "cell {}: no estimate at y {want} ({circles:?})",
+                r[col("cell")]
+            );
+            let (top, bottom) = (
+                at(num(r, "capsize_rate_per_hour_ci_high")),
+                at(num(r, "capsize_rate_per_hour_ci_low")),
+            );
+            assert!(
+                bars.iter()
+                    .any(|b| (b.1 - top).abs() <= 1.5 && (b.2 - bottom).abs() <= 1.5),
+                "cell {}: no interval bar from y {top} to {bottom} ({bars:?})",
+                r[col("cell")]
+            );
+        }
+    }
+    assert!(seen >= 2 && bounds >= 1, "the study has both kinds of cell");
+    // One dot per cell with a capsize, one per gain set in the legend; one arrow per
+    // cell without.
+    assert_eq!(circles.len(), seen + 2);
+    assert_eq!(arrows.len(), bounds);
+
+    // The samples figure: each cell's n, open (unfilled) where a budget ran out.
+    let f = figure("samples-used");
+    let (y0, y1) = (tick_y(f, "1e1"), tick_y(f, "1e2"));
+    let decade = y0 - y1;
+    let marks: Vec<(f64, bool)> = f
+        .descendants()
+        .filter(|n| n.tag_name().name() == "circle")
+        .map(|n| (attr(n, "cy"), n.attribute("fill") == Some("none")))
+        .collect();
+    let budget = rows
+        .iter()
+        .filter(|r| r[col("stop_reason")].ends_with("_budget"))
+        .count();
+    assert!(
+        budget >= 1 && budget < rows.len(),
+        "both stop reasons occur"
+    );
+    assert_eq!(marks.iter().filter(|m| m.1).count(), budget);
+    for r in &rows {
+        let want = y0 - (num(r, "n").log10() - 1.0) * decade;
+        let open = r[col("stop_reason")].ends_with("_budget");
+        assert!(
+            marks
+                .iter()
+                .any(|m| (m.0 - want).abs() <= 1.5 && m.1 == open),
+            "cell {}: n = {} ({})",
+            r[col("cell")],
+            r[col("n")],
+            r[col("stop_reason")]
+        );
+    }
+}

@@ -231,6 +231,44 @@ pub struct Traces {
     pub capsize_threshold: Option<f64>,
 }
 
+/// One estimate with its 95 % interval, or only an upper bound.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimate {
+    /// Where it sits along the x axis.
+    pub x: f64,
+    /// The estimate; None when nothing was observed, so that only the bound is drawn
+    /// (a bar at `high` with an arrow pointing down).
+    pub value: Option<f64>,
+    /// Lower end of the interval (≤ 0: to the bottom of the plot).
+    pub low: f64,
+    /// Upper end of the interval, or the upper bound.
+    pub high: f64,
+    /// Drawn as an open marker (a second kind of point of the same series).
+    pub open: bool,
+}
+
+/// Estimates of one category.
+#[derive(Debug, Clone)]
+pub struct EstimateSeries {
+    /// Legend entry.
+    pub name: String,
+    /// Category colour index.
+    pub colour: usize,
+    /// The points.
+    pub points: Vec<Estimate>,
+}
+
+/// Estimates with error bars against one axis, on a logarithmic y axis.
+#[derive(Debug, Clone)]
+pub struct LogEstimates {
+    /// Title of the x axis.
+    pub x_title: String,
+    /// Title of the y axis.
+    pub y_title: String,
+    /// The series, dodged sideways so that their bars do not hide each other.
+    pub series: Vec<EstimateSeries>,
+}
+
 /// What a figure draws.
 #[derive(Debug, Clone)]
 pub enum Plot {
@@ -242,6 +280,8 @@ pub enum Plot {
     Ecdf(Ecdf),
     /// Time series.
     Traces(Traces),
+    /// Estimates with intervals on a log scale.
+    LogEstimates(LogEstimates),
 }
 
 /// A figure of the report.
@@ -271,7 +311,7 @@ impl Figure {
                 let rows = h.panels.len().div_ceil(PANEL_COLUMNS).max(1) as u32;
                 70 + rows * 330
             }
-            Plot::Lines(_) | Plot::Ecdf(_) => 480,
+            Plot::Lines(_) | Plot::Ecdf(_) | Plot::LogEstimates(_) => 480,
             Plot::Traces(t) => 70 + t.runs.len().max(1) as u32 * 400,
         };
         (WIDTH, h)
@@ -290,6 +330,7 @@ impl Figure {
             Plot::Lines(l) => draw_lines(l, &area),
             Plot::Ecdf(e) => draw_ecdf(e, &area),
             Plot::Traces(t) => draw_traces(t, &area),
+            Plot::LogEstimates(e) => draw_log_estimates(e, &area),
         }
     }
 
@@ -580,6 +621,122 @@ fn draw_lines<DB: DrawingBackend>(l: &Lines, area: &DrawingArea<DB, Shift>) -> D
                     dashed,
                 )
             });
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .label_font(font(12))
+        .draw()?;
+    Ok(())
+}
+
+/// The decades [10^a, 10^b] that hold every positive finite value, at least one
+/// decade wide.
+fn decades(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (1e-6, 1.0);
+    }
+    let a = lo.log10().floor();
+    let b = hi.log10().ceil().max(a + 1.0);
+    (10f64.powf(a), 10f64.powf(b))
+}
+
+/// A tick of a logarithmic axis: powers of ten as 1e-5, others to 4 digits.
+fn log_tick(v: &f64) -> String {
+    let e = v.log10();
+    if v.is_finite() && *v > 0.0 && (e - e.round()).abs() < 1e-9 {
+        format!("1e{}", e.round() as i32)
+    } else {
+        super::html::sig4(*v)
+    }
+}
+
+fn draw_log_estimates<DB: DrawingBackend>(
+    e: &LogEstimates,
+    area: &DrawingArea<DB, Shift>,
+) -> Drawn<DB> {
+    let (x0, x1) = range_of(
+        e.series.iter().flat_map(|s| s.points.iter().map(|p| p.x)),
+        0.06,
+    );
+    let (y0, y1) = decades(e.series.iter().flat_map(|s| {
+        s.points
+            .iter()
+            .flat_map(|p| [p.value.unwrap_or(f64::NAN), p.low, p.high])
+    }));
+    let mut chart = ChartBuilder::on(area)
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(76)
+        .build_cartesian_2d(x0..x1, (y0..y1).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&axis_number)
+        .y_label_formatter(&log_tick)
+        .x_desc(e.x_title.as_str())
+        .y_desc(e.y_title.as_str())
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .label_style(font(12))
+        .axis_desc_style(font(13))
+        .draw()?;
+    let n = e.series.len();
+    let dodge = 0.012 * (x1 - x0);
+    for (i, s) in e.series.iter().enumerate() {
+        let colour = category(s.colour);
+        let bar = colour.stroke_width(2);
+        let shift = dodge * (i as f64 - 0.5 * (n as f64 - 1.0));
+        for p in &s.points {
+            let x = p.x + shift;
+            let high = p.high.clamp(y0, y1);
+            match p.value {
+                Some(v) => {
+                    let low = if p.low > 0.0 { p.low.max(y0) } else { y0 };
+                    if high > low {
+                        chart.draw_series(std::iter::once(PathElement::new(
+                            vec![(x, low), (x, high)],
+                            bar,
+                        )))?;
+                        for end in [low, high] {
+                            chart.draw_series(std::iter::once(
+                                EmptyElement::at((x, end))
+                                    + PathElement::new(vec![(-5, 0), (5, 0)], bar),
+                            ))?;
+                        }
+                    }
+                    let style = if p.open {
+                        colour.stroke_width(2)
+                    } else {
+                        colour.filled()
+                    };
+                    chart.draw_series(std::iter::once(Circle::new(
+                        (x, v.clamp(y0, y1)),
+                        4,
+                        style,
+                    )))?;
+                }
+                None => {
+                    // An upper bound: a bar at the bound and an arrow down from it.
+                    chart.draw_series(std::iter::once(
+                        EmptyElement::at((x, high))
+                            + PathElement::new(vec![(-6, 0), (6, 0)], bar)
+                            + PathElement::new(vec![(0, 0), (0, 18)], bar)
+                            + Polygon::new(vec![(-5, 14), (5, 14), (0, 22)], colour.filled()),
+                    ))?;
+                }
+            }
+        }
+        chart
+            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())?
+            .label(s.name.as_str())
+            .legend(move |(x, y)| Circle::new((x + 11, y), 4, colour.filled()));
     }
     chart
         .configure_series_labels()

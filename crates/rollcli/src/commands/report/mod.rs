@@ -7,6 +7,10 @@
 //!   (one panel per gain set), the other axes averaged over or fixed at a value, and the
 //!   same for extra metrics a summary may carry (`capsize_probability_off`,
 //!   `roll_reduction`, `safe_basin_fraction`);
+//! - for exposure studies, every cell's capsize rate (per hour when the ship has a roll
+//!   period) with its Garwood 95 % interval on a log scale, a cell without a capsize as
+//!   its one-sided upper bound; for sequential studies, the samples each cell used and
+//!   whether it stopped at its target or ran out of budget;
 //! - the settling-time distribution of each gain set (from `samples.csv`; without it,
 //!   from the cells' p90);
 //! - the saturated-time fraction against the wave moment F;
@@ -29,7 +33,10 @@ use anyhow::Context;
 use serde_json::Value;
 
 use self::data::{Summary, SweepDir};
-use self::figures::{Curve, Ecdf, Figure, Heatmap, Lines, Palette, Plot, Scale, Traces};
+use self::figures::{
+    Curve, Ecdf, Estimate, EstimateSeries, Figure, Heatmap, Lines, LogEstimates, Palette, Plot,
+    Scale, Traces,
+};
 use self::select::Selection;
 use crate::cli::ReportArgs;
 use crate::failure::Failure;
@@ -297,6 +304,8 @@ fn build(sweep: &SweepDir, sel: &Selection, worst: usize) -> Report {
         }
     }
 
+    figures.extend(rates(s, sel, &gains));
+    figures.extend(samples_used(s, sel, &gains));
     figures.push(settling(sweep, sel, &mut notes));
 
     // Saturation against F (or against the mapped x axis when F does not vary).
@@ -404,6 +413,174 @@ fn heatmap(
             scale,
         }),
     }
+}
+
+/// A series of cells for estimates drawn per cell.
+struct CellSeries {
+    /// Gain set and the other axes' value indices: what the series' cells share.
+    key: Vec<usize>,
+    /// Legend entry.
+    name: String,
+    /// Category colour index.
+    colour: usize,
+    /// (summary row, x) of its cells.
+    rows: Vec<(usize, f64)>,
+}
+
+/// The kept rows grouped into series for estimates against the selection's x axis: one
+/// series per gain set and per combination of the other varying axes' values (estimates
+/// with their own intervals are drawn per cell, never averaged). Returns the x axis'
+/// title and the series.
+fn cell_series(s: &Summary, sel: &Selection, gains: &[String]) -> (String, Vec<CellSeries>) {
+    let others: Vec<usize> = sel
+        .y
+        .into_iter()
+        .chain(sel.averaged.iter().copied())
+        .collect();
+    let mut series: Vec<CellSeries> = Vec::new();
+    for r in (0..s.len()).filter(|&r| sel.keeps_row(s, r)) {
+        let g = s.gain_of_row[r];
+        let mut key = vec![g];
+        key.extend(others.iter().map(|&a| s.axis_index[a][r]));
+        let x = sel.x.map_or(0.0, |a| s.axes[a].values[s.axis_index[a][r]]);
+        match series.iter_mut().find(|c| c.key == key) {
+            Some(c) => c.rows.push((r, x)),
+            None => {
+                let mut name = gains[g].clone();
+                for &a in &others {
+                    let v = s.axes[a].values[s.axis_index[a][r]];
+                    name.push_str(&format!(
+                        ", {} = {}",
+                        units::label(&s.axes[a].key),
+                        html::sig4(v)
+                    ));
+                }
+                let colour = series.len();
+                series.push(CellSeries {
+                    key,
+                    name,
+                    colour,
+                    rows: vec![(r, x)],
+                });
+            }
+        }
+    }
+    let x_title = sel.x.map_or_else(
+        || "(no grid axis varies)".to_owned(),
+        |a| units::title(&s.axes[a].key),
+    );
+    (x_title, series)
+}
+
+/// Exposure studies: the capsize rate of every cell with its Garwood 95 % interval
+/// (per hour when the ship has a roll period), a cell without a capsize as its one-sided
+/// 95 % upper bound, against the x axis on a log scale.
+fn rates(s: &Summary, sel: &Selection, gains: &[String]) -> Option<Figure> {
+    let per_hour = s.column("capsize_rate_per_hour").is_some();
+    let prefix = if per_hour {
+        "capsize_rate_per_hour"
+    } else {
+        "capsize_rate"
+    };
+    let rate = s.column(prefix)?;
+    let low = s.column(&format!("{prefix}_ci_low"))?;
+    let high = s.column(&format!("{prefix}_ci_high"))?;
+    let bound = s.column(&format!("{prefix}_upper_95"))?;
+    let count = s.column("capsizes_exposed");
+    let (x_title, groups) = cell_series(s, sel, gains);
+    let series = groups
+        .into_iter()
+        .map(|c| EstimateSeries {
+            name: c.name,
+            colour: c.colour,
+            points: c
+                .rows
+                .into_iter()
+                .filter_map(|(r, x)| {
+                    let none = count.map_or(rate[r] == Some(0.0), |c| c[r] == Some(0.0));
+                    Some(if none {
+                        Estimate {
+                            x,
+                            value: None,
+                            low: 0.0,
+                            high: bound[r]?,
+                            open: false,
+                        }
+                    } else {
+                        Estimate {
+                            x,
+                            value: Some(rate[r]?),
+                            low: low[r]?,
+                            high: high[r]?,
+                            open: false,
+                        }
+                    })
+                })
+                .collect(),
+        })
+        .collect();
+    let unit = if per_hour {
+        "per hour of ship time (the roll period from [ship])"
+    } else {
+        "per unit of plant time 1/ω0 (give ship.roll_period for rates per hour)"
+    };
+    Some(Figure {
+        id: "capsize-rate".to_owned(),
+        title: "How often the ship capsizes: capsize rate with its 95 % interval".to_owned(),
+        subtitle: capitalized(&sel.describe(s, &[])),
+        caption: format!(
+            "Each cell's capsizes after the burn-in over the exposure it observed, {unit}, on a logarithmic scale: the dot is the rate, the bar its exact Poisson (Garwood) 95 % interval. A cell that saw no capsize shows its one-sided 95 % upper bound as a bar with an arrow down. One series per gain set and per value of the other varying axes; cells are not averaged."
+        ),
+        plot: Plot::LogEstimates(LogEstimates {
+            x_title,
+            y_title: units::title(prefix),
+            series,
+        }),
+    })
+}
+
+/// Sequential studies: the samples each cell used, filled where it stopped at its
+/// interval's target and open where a budget ran out.
+fn samples_used(s: &Summary, sel: &Selection, gains: &[String]) -> Option<Figure> {
+    let reason_col = s.header.iter().position(|h| h == "stop_reason")?;
+    let n = s.column("n")?;
+    if s.rows.iter().all(|r| r[reason_col] == "fixed") {
+        return None;
+    }
+    let (x_title, groups) = cell_series(s, sel, gains);
+    let series = groups
+        .into_iter()
+        .map(|c| EstimateSeries {
+            name: c.name,
+            colour: c.colour,
+            points: c
+                .rows
+                .into_iter()
+                .filter_map(|(r, x)| {
+                    let v = n[r]?;
+                    let open = s.rows[r][reason_col].ends_with("_budget");
+                    Some(Estimate {
+                        x,
+                        value: Some(v),
+                        low: v,
+                        high: v,
+                        open,
+                    })
+                })
+                .collect(),
+        })
+        .collect();
+    Some(Figure {
+        id: "samples-used".to_owned(),
+        title: "How many samples each cell needed (sequential sampling)".to_owned(),
+        subtitle: capitalized(&sel.describe(s, &[])),
+        caption: "The samples each cell used before it stopped, on a logarithmic scale. Filled: the cell stopped because its 95 % interval reached the requested width (stop_reason relative_target or absolute_target). Open: a budget ran out first (sample_budget or step_budget), so its interval is wider than asked. The table of cells lists each cell's n and stop_reason.".to_owned(),
+        plot: Plot::LogEstimates(LogEstimates {
+            x_title,
+            y_title: "samples used n".to_owned(),
+            series,
+        }),
+    })
 }
 
 fn capitalized(s: &str) -> String {
