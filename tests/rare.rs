@@ -355,3 +355,93 @@ fn an_exposure_sweep_reports_rates_per_hour_identically_for_any_thread_count() {
         }
     }
 }
+
+/// The cost-per-answer case of scripts/rare_bench.sh: calm water, stabilizer off,
+/// β = 0.1, α'(0) = 0, α(0) ~ U(0, b) with b = 1/(1 − p). The hilltop (1, 0) is an
+/// equilibrium of RK4 as of the flow, and the line α' = 0 crosses its stable manifold
+/// only there, so a sample capsizes iff α(0) > 1, p = (b − 1)/b exactly (the escape from
+/// 1 + δ, δ ≥ 2⁻⁵², to the threshold 1.05 takes ln(0.05/δ)/0.95 ≤ 35 < 40).
+fn exact_p_study(p: f64, samples: u64, sampling: &str) -> String {
+    format!(
+        r#"
+seed = 1
+samples = {samples}
+[sim]
+dt = 0.1
+duration = 40.0
+capsize_threshold = 1.05
+[plant]
+beta = 0.1
+[wave]
+amplitude = 0.0
+omega = 1.0
+[initial]
+alpha = {{ dist = "uniform", low = 0.0, high = {b:?} }}
+rate = 0.0
+[controller]
+law = "off"
+[actuator]
+mass = 15.0
+arm = 3.0
+eccentricity = 1.0
+omega_max = 50.0
+{sampling}
+"#,
+        b = 1.0 / (1.0 - p)
+    )
+}
+
+/// The README's cost-per-answer samples. For each p the sequential rule (blocks of 64,
+/// CP half-width ≤ 0.2 p̂) is applied to the exact capsize indicators α(0) > 1 of the
+/// cell's draws, without the kernel; at p = 10⁻² and 10⁻³ the sweep itself is run and
+/// must agree sample for sample (which checks the exactness argument), and the fixed
+/// sizes n = ⌈(1.96/0.2)² (1 − p)/p⌉ give the README's capsize counts.
+#[test]
+fn the_cost_per_answer_samples_are_the_rule_on_the_exact_capsize_indicator() {
+    let rule = "[sampling]\nrelative_half_width = 0.2\nblock = 64";
+    // (p, sequential n, its capsizes, fixed n, its capsizes): the README's table.
+    for (p, n_seq, k_seq, n_fix, k_fix) in [
+        (1e-2, 10_240, 102, 9508, 96),
+        (1e-3, 91_520, 102, 95_944, 105),
+        (1e-4, 1_024_192, 102, 960_304, 90),
+    ] {
+        let s = study(&exact_p_study(p, 1 << 24, rule));
+        let mut capsizes: Vec<bool> = Vec::new();
+        let mut stop: Option<(u64, u64)> = None;
+        let mut k = 0u64;
+        while stop.is_none() || (capsizes.len() as u64) < n_fix {
+            let at = capsizes.len();
+            for sp in &s.cell_samples_range(0, at..at + (1 << 16)).params {
+                let c = sp.initial.alpha > 1.0;
+                capsizes.push(c);
+                k += u64::from(c);
+                let n = capsizes.len() as u64;
+                if stop.is_none() && n.is_multiple_of(64) {
+                    let (lo, hi) = clopper_pearson(k, n);
+                    if k > 0 && 0.5 * (hi - lo) <= 0.2 * k as f64 / n as f64 {
+                        stop = Some((n, k));
+                    }
+                }
+            }
+        }
+        assert_eq!(stop, Some((n_seq, k_seq)), "p = {p}: the rule's stop");
+        let fixed = capsizes[..n_fix as usize].iter().filter(|&&c| c).count() as u64;
+        assert_eq!(fixed, k_fix, "p = {p}: capsizes in the first {n_fix}");
+        if p < 1e-3 {
+            continue;
+        }
+        for (text, n) in [
+            (exact_p_study(p, 1 << 24, rule), n_seq),
+            (
+                exact_p_study(p, n_fix, &format!("[sampling]\nblock = {n_fix}")),
+                n_fix,
+            ),
+        ] {
+            let cells = run_study(&study(&text));
+            assert_eq!(cells[0].metrics.len() as u64, n, "p = {p}");
+            for (i, m) in cells[0].metrics.iter().enumerate() {
+                assert_eq!(m.capsized, capsizes[i], "p = {p}, sample {i}");
+            }
+        }
+    }
+}
