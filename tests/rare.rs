@@ -10,7 +10,7 @@ use std::collections::HashMap;
 
 use crate::support::{read_csv, rollcli, run_study, study, write_config};
 use rollcore::intervals::clopper_pearson;
-use rollcore::{CellResult, StopReason};
+use rollcore::{CellResult, Purpose, SamplingRule, StopReason, Stream, Tally};
 
 /// An exposure study of the linear closed loop α'' + (β + k1) α' + (1 + k2) α = M: the
 /// law `no_feedforward` cancels α², and with torque_scale = 1 the actuator's bound
@@ -399,12 +399,26 @@ omega_max = 50.0
 #[test]
 fn the_cost_per_answer_samples_are_the_rule_on_the_exact_capsize_indicator() {
     let rule = "[sampling]\nrelative_half_width = 0.2\nblock = 64";
-    // (p, sequential n, its capsizes, fixed n, its capsizes): the README's table.
-    for (p, n_seq, k_seq, n_fix, k_fix) in [
-        (1e-2, 10_240, 102, 9508, 96),
-        (1e-3, 91_520, 102, 95_944, 105),
-        (1e-4, 1_024_192, 102, 960_304, 90),
+    // (p, sequential n, its capsizes, fixed n, its capsizes, the two CP half-widths over
+    // p̂ to 3 decimals): the README's table.
+    for (p, n_seq, k_seq, n_fix, k_fix, w_seq, w_fix) in [
+        (1e-2, 10_240, 102, 9508, 96, 0.198, 0.205),
+        (1e-3, 91_520, 102, 95_944, 105, 0.199, 0.196),
+        (1e-4, 1_024_192, 102, 960_304, 90, 0.199, 0.213),
     ] {
+        for (n, k, w) in [(n_seq, k_seq, w_seq), (n_fix, k_fix, w_fix)] {
+            let (lo, hi) = clopper_pearson(k, n);
+            let half = 0.5 * (hi - lo) / (k as f64 / n as f64);
+            assert!(
+                (half - w).abs() <= 5e-4,
+                "p = {p}, n = {n}: half-width/p̂ {half}"
+            );
+        }
+        assert_eq!(
+            n_fix,
+            ((1.96_f64 / 0.2).powi(2) * (1.0 - p) / p).ceil() as u64,
+            "the fixed size"
+        );
         let s = study(&exact_p_study(p, 1 << 24, rule));
         let mut capsizes: Vec<bool> = Vec::new();
         let mut stop: Option<(u64, u64)> = None;
@@ -444,4 +458,161 @@ fn the_cost_per_answer_samples_are_the_rule_on_the_exact_capsize_indicator() {
             }
         }
     }
+}
+
+/// The stopping rule's exact law by dynamic programming over blocks, for Bernoulli(p)
+/// samples in blocks of `block` with the relative target `rho`: per block index m, the
+/// probability of stopping at n = m·block, and the coverage P(CP(k, n) ∋ p at the stop).
+/// The rule is evaluated independently of the sampler (k > 0 and CP half-width ≤ ρ k/n).
+fn stop_law(p: f64, block: u64, rho: f64, max_blocks: usize) -> (Vec<f64>, f64) {
+    let b = block as usize;
+    // Binomial(block, p) by the recurrence of its terms.
+    let mut binom = vec![(1.0 - p).powi(b as i32); b + 1];
+    for j in 1..=b {
+        binom[j] = binom[j - 1] * (b - j + 1) as f64 / j as f64 * p / (1.0 - p);
+    }
+    let mut alive = vec![1.0];
+    let (mut stops, mut coverage) = (Vec::new(), 0.0);
+    for m in 1..=max_blocks {
+        let mut next = vec![0.0; alive.len() + b];
+        for (k, &a) in alive.iter().enumerate() {
+            for (j, &q) in binom.iter().enumerate() {
+                next[k + j] += a * q;
+            }
+        }
+        let n = (m * b) as u64;
+        let mut stopped = 0.0;
+        for (k, mass) in next.iter_mut().enumerate() {
+            // Far tails are dropped: at most 12 801 entries of < 10⁻²⁰ per block,
+            // below 3·10⁻¹⁴ over 200 blocks, far below what 3000 repetitions can see.
+            if *mass < 1e-20 {
+                *mass = 0.0;
+                continue;
+            }
+            let (lo, hi) = clopper_pearson(k as u64, n);
+            if k > 0 && 0.5 * (hi - lo) <= rho * k as f64 / n as f64 {
+                stopped += *mass;
+                if lo <= p && p <= hi {
+                    coverage += *mass;
+                }
+                *mass = 0.0;
+            }
+        }
+        stops.push(stopped);
+        alive = next;
+        if alive.iter().sum::<f64>() < 1e-15 {
+            stops.resize(max_blocks, 0.0);
+            break;
+        }
+    }
+    (stops, coverage)
+}
+
+/// The sampler's stopping code (`SamplingRule::decide` on whole blocks) on R = 3000
+/// repetitions of Bernoulli(p = 0.1) samples, against the exact law of the stop.
+///
+/// Coverage: the number C of repetitions whose Clopper–Pearson interval at the stop
+/// covers p is Binomial(R, c) with the exact c from the dynamic programme; accept
+/// |C − R c| ≤ 4.5 √(R c (1 − c)) (false alarm 7·10⁻⁶; at c ≈ 0.95 the band is
+/// ±54, so a coverage of 0.92 (R c lower by 90) fails).
+///
+/// Distribution of the stop: the counts of stops per block index, pooled so that each
+/// class expects ≥ 10, against the exact probabilities by Pearson's χ² with d = classes − 1
+/// degrees of freedom; accept χ² ≤ the 10⁻⁴ upper quantile by Wilson–Hilferty,
+/// d (1 − 2/(9d) + 3.719 √(2/(9d)))³ (accurate to < 1 % of the quantile for d ≥ 3).
+/// And the mean of n within 4.5 standard errors (the law's own standard deviation) of
+/// the exact E[n].
+#[test]
+fn the_stopping_code_has_the_exact_law_and_coverage_of_the_rule() {
+    let (p, block, rho, reps) = (0.1, 64u64, 0.2, 3000u64);
+    let max_blocks = 200;
+    let rule = SamplingRule {
+        block,
+        relative_half_width: Some(rho),
+        absolute_half_width: None,
+        max_samples: block * max_blocks as u64,
+        max_sample_steps: None,
+        rate: false,
+    };
+    let (law, c) = stop_law(p, block, rho, max_blocks);
+    assert!(
+        (law.iter().sum::<f64>() - 1.0).abs() < 1e-9,
+        "the rule stops within the budget"
+    );
+    let mut observed = vec![0u64; max_blocks];
+    let mut covered = 0u64;
+    for rep in 0..reps {
+        let s = Stream::new(2026, rep, 0, Purpose::Draws);
+        let mut t = Tally::default();
+        let mut i = 0;
+        let why = loop {
+            for _ in 0..block {
+                t.samples += 1;
+                t.capsized += u64::from(s.uniform(i) < p);
+                i += 1;
+            }
+            if let Some(why) = rule.decide(&t) {
+                break why;
+            }
+        };
+        assert_eq!(why, StopReason::RelativeTarget);
+        observed[(t.samples / block - 1) as usize] += 1;
+        let (_, lo, hi) = rule.interval(&t).expect("an interval");
+        covered += u64::from(lo <= p && p <= hi);
+    }
+    let r = reps as f64;
+    let band = 4.5 * (r * c * (1.0 - c)).sqrt();
+    assert!(
+        (covered as f64 - r * c).abs() <= band,
+        "{covered} of {reps} cover p; exact coverage {c} (band ±{band})"
+    );
+    // E[n] and SD[n] of the exact law.
+    let en: f64 = law
+        .iter()
+        .enumerate()
+        .map(|(m, q)| q * ((m + 1) as u64 * block) as f64)
+        .sum();
+    let en2: f64 = law
+        .iter()
+        .enumerate()
+        .map(|(m, q)| q * (((m + 1) as u64 * block) as f64).powi(2))
+        .sum();
+    let sd = (en2 - en * en).sqrt();
+    let mean = observed
+        .iter()
+        .enumerate()
+        .map(|(m, &o)| o as f64 * ((m + 1) as u64 * block) as f64)
+        .sum::<f64>()
+        / r;
+    assert!(
+        (mean - en).abs() <= 4.5 * sd / r.sqrt(),
+        "mean n {mean} vs exact {en} (sd {sd})"
+    );
+    // χ² over classes pooled from the first block on until each expects ≥ 10.
+    let (mut chi2, mut classes) = (0.0, 0);
+    let (mut e, mut o) = (0.0, 0u64);
+    for m in 0..max_blocks {
+        e += law[m] * r;
+        o += observed[m];
+        let rest: f64 = law[m + 1..].iter().sum::<f64>() * r;
+        if e >= 10.0 && (rest >= 10.0 || m + 1 == max_blocks) {
+            chi2 += (o as f64 - e).powi(2) / e;
+            classes += 1;
+            (e, o) = (0.0, 0);
+        } else if rest < 10.0 {
+            // The tail joins the current class.
+            e += rest;
+            o += observed[m + 1..].iter().sum::<u64>();
+            chi2 += (o as f64 - e).powi(2) / e;
+            classes += 1;
+            break;
+        }
+    }
+    let d = f64::from(classes - 1);
+    assert!(d >= 3.0, "{classes} classes");
+    let q = d * (1.0 - 2.0 / (9.0 * d) + 3.719 * (2.0 / (9.0 * d)).sqrt()).powi(3);
+    assert!(
+        chi2 <= q,
+        "χ² = {chi2} over {classes} classes, 10⁻⁴ quantile {q}"
+    );
 }
