@@ -851,8 +851,9 @@ mod tests {
         // of one sea the estimator (1/R') Σ X² of m0 has variance 2 m0²/R' (standard
         // error 1.1 %) and (1/R') Σ X Y of R(2) has variance (1 + ρ²) m0²/R' (0.89 % of
         // m0 at ρ = −0.54). Accept 4 standard errors (false alarm 6·10⁻⁵ each). A noise
-        // factor off by √2, or a full step where a half step belongs (R(4) = +0.14 m0 in
-        // place of R(2)), fails by far.
+        // factor off by √2, or a full step where a half step belongs (the pairs would
+        // then be R(4) apart, −0.128 m0 (PM) and −0.287 m0 (JONSWAP) by scipy, 0.41 and
+        // 0.22 of m0 from R(2) against a band of 0.036), fails by far.
         let (a_s, dt) = (0.2, 0.2);
         let m0 = 0.25 * a_s * a_s;
         let r = 1u32 << 15;
