@@ -671,6 +671,11 @@ fn draw_log_estimates<DB: DrawingBackend>(
             .iter()
             .flat_map(|p| [p.value.unwrap_or(f64::NAN), p.low, p.high])
     }));
+    // Room above the data for the legend (upper left, about 16 px per entry of a plot
+    // about 340 px high): the top decade is raised until that band is free.
+    let band = (16.0 * (e.series.len() as f64 + 1.0) / 340.0).min(0.6);
+    let (l0, l1) = (y0.log10(), y1.log10());
+    let y1 = 10f64.powf(((l1 - band * l0) / (1.0 - band)).ceil().max(l1));
     let mut chart = ChartBuilder::on(area)
         .margin(14)
         .x_label_area_size(48)
