@@ -745,3 +745,61 @@ fn exposure_rates_are_drawn_on_a_log_axis_with_intervals_and_bounds() {
         );
     }
 }
+
+#[test]
+fn a_ships_report_gives_its_plant_units_in_seconds_and_degrees() {
+    // The containership's plant units: 1/ω0 = 25 s / 2π = 3.979 s, and φv the GZ
+    // table's vanishing angle, 67.28° (tests/ships.rs checks it to 1e-8).
+    let dir = tempfile::tempdir().expect("tmp");
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/containership.toml");
+    let o = rollcli(
+        dir.path(),
+        &[
+            "sweep",
+            example.to_str().expect("utf-8 path"),
+            "-o",
+            "s",
+            "--quiet",
+            "--set",
+            "samples=2",
+            "--set",
+            "sim.duration=20.0",
+            "--trajectories",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = report(dir.path(), &["s"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(dir.path().join("s/report.html")).expect("report");
+    for title in [
+        "p90 settling time (1/ω0 = 3.979 s)",
+        "roll angle α (φv = 67.28°)",
+        "time t (1/ω0 = 3.979 s)",
+    ] {
+        assert!(text.contains(title), "no axis titled {title:?}");
+    }
+    assert!(
+        text.contains("This study's ship (<code>[ship]</code>): φv = 67.28°, 1/ω0 = 3.979 s."),
+        "the units paragraph"
+    );
+    // Every figure's titles and captions give the sizes (the tables' headers keep the
+    // plant units: their columns in degrees and seconds sit beside them).
+    let doc = roxmltree::Document::parse_with_options(
+        &text,
+        roxmltree::ParsingOptions {
+            allow_dtd: true,
+            ..Default::default()
+        },
+    )
+    .expect("well-formed");
+    let figures = elements(&doc, "figure");
+    assert!(figures.len() >= 5, "{} figures", figures.len());
+    for f in figures {
+        let t = text_of(f);
+        assert!(
+            !t.contains("(1/ω0)") && !t.contains("(φv)"),
+            "figure {:?} has a plant unit without its size",
+            f.attribute("id")
+        );
+    }
+}

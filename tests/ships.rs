@@ -184,7 +184,11 @@ fn mathieu_monodromy(beta: f64, h: f64, omega_e: f64) -> [[f64; 2]; 2] {
         );
         let tr = trajectory(&text, 2000);
         let last = tr.t.len() - 1;
-        assert!((tr.t[last] - period).abs() < 1e-9 * period, "{}", tr.t[last]);
+        assert!(
+            (tr.t[last] - period).abs() < 1e-9 * period,
+            "{}",
+            tr.t[last]
+        );
         [tr.alpha[last], tr.rate[last]]
     };
     let (a, b) = (column(1.0, 0.0), column(0.0, 1.0));
@@ -238,4 +242,264 @@ fn the_linear_parametric_ship_loses_stability_on_the_ince_strutt_first_tongue() 
             );
         }
     }
+}
+
+/// The undamped, unforced softening ship α'' + α − α³ = 0 (energy
+/// H = α'²/2 + α²/2 − α⁴/4): its heteroclinic orbits join the saddles (±1, 0) at
+/// H = 1/4, α0(t) = tanh(t/√2), α0' = sech²(t/√2)/√2.
+fn softening_text(dt: f64, duration: f64, extra: &str) -> String {
+    format!(
+        "seed = 1\nsamples = 1\n\
+         [sim]\ndt = {dt:?}\nduration = {duration:?}\n\
+         [plant]\nbeta = 0.0\nrestoring = \"softening\"\n\
+         [wave]\namplitude = 0.0\nomega = 1.0\n\
+         [controller]\nlaw = \"off\"\n{extra}{ACTUATOR}"
+    )
+}
+
+#[test]
+fn the_softening_ship_follows_its_heteroclinic_orbit() {
+    // From (0, 1/√2) the exact solution is tanh(t/√2). An independent RK4 of
+    // α'' = −α + α³ (pure Python, scripts/literature/softening_prototype.py) errs on
+    // it by at most 6.445e-10 at dt = 0.02 and 4.002e-11 at dt = 0.01 over t ≤ 4
+    // (ratio 16.1: fourth order), and on H by 3.64e-10 and 2.23e-11. The kernel runs the
+    // same scheme on the same equation, so its errors must be those to the rounding of
+    // the two codes, which the orbit's growth e^{√2 t} ≤ 290 lifts to about 1e-13:
+    // 1 % of the errors at dt = 0.01 is 4e-13, a margin of four. The capsize
+    // thresholds are the curve's vanishing angles ±1, which the orbit only approaches.
+    let mut errors = Vec::new();
+    for (dt, err_alpha, err_h) in [(0.02, 6.445e-10, 3.64e-10), (0.01, 4.002e-11, 2.23e-11)] {
+        let text = softening_text(
+            dt,
+            4.0,
+            &format!(
+                "[initial]\nalpha = 0.0\nrate = {:?}\n",
+                std::f64::consts::FRAC_1_SQRT_2
+            ),
+        );
+        let tr = trajectory(&text, 1);
+        assert!((tr.t[tr.t.len() - 1] - 4.0).abs() < 1e-12);
+        let (mut e_alpha, mut e_h) = (0.0_f64, 0.0_f64);
+        for k in 0..tr.t.len() {
+            let (t, a, v) = (tr.t[k], tr.alpha[k], tr.rate[k]);
+            e_alpha = e_alpha.max((a - (t * std::f64::consts::FRAC_1_SQRT_2).tanh()).abs());
+            e_h = e_h.max((0.5 * v * v + 0.5 * a * a - 0.25 * a.powi(4) - 0.25).abs());
+        }
+        for (got, want, what) in [(e_alpha, err_alpha, "α"), (e_h, err_h, "H")] {
+            assert!(
+                (got - want).abs() <= 0.01 * want + 4e-13,
+                "dt = {dt}: max error on {what} {got:e}, independent RK4 {want:e}"
+            );
+        }
+        errors.push(e_alpha);
+    }
+    let ratio = errors[0] / errors[1];
+    assert!((14.0..18.0).contains(&ratio), "convergence ratio {ratio}");
+}
+
+#[test]
+fn the_undamped_softening_basin_is_the_inside_of_its_heteroclinic_loop() {
+    // With β = F = 0, H is conserved: a state with H < 1/4 and |α| < 1 never reaches ±1
+    // (there H = 1/4 at rest already), and one with H > 1/4 crosses ±1 within one
+    // traverse (α'² ≥ 2 (H − 1/4) > 0 on [−1, 1]). So the safe grid points are exactly
+    // those with H < 1/4. The grid's nearest point lies 2.5e-5 from H = 1/4; RK4's energy
+    // error at dt = 0.01 is 2e-11 (previous test), and the slowest escape, from
+    // H − 1/4 = 2.5e-5, takes under one traverse of [−1, 1], 9.45 time units of the 50 run
+    // (scripts/literature/softening_prototype.py, which also counts the points).
+    let (na, nr) = (77usize, 65usize);
+    let (s, cells) = {
+        let text = softening_text(
+            0.01,
+            50.0,
+            &format!(
+                "[basin]\nalpha = {{ from = -0.95, to = 0.95, steps = {na} }}\n\
+                 rate = {{ from = -0.8, to = 0.8, steps = {nr} }}\n"
+            ),
+        );
+        let s = study(&text);
+        let cells = crate::support::run_study(&s);
+        (s, cells)
+    };
+    assert_eq!(cells.len(), 1);
+    let m = &cells[0].summary;
+    assert_eq!(m.n, (na * nr) as u64);
+    let (mut inside, mut nearest) = (0u64, f64::INFINITY);
+    let (da, dr) = (1.9 / (na - 1) as f64, 1.6 / (nr - 1) as f64);
+    for i in 0..na {
+        for j in 0..nr {
+            let (a, v) = (-0.95 + da * i as f64, -0.8 + dr * j as f64);
+            let h = 0.5 * v * v + 0.5 * a * a - 0.25 * a.powi(4);
+            nearest = nearest.min((h - 0.25).abs());
+            inside += u64::from(h < 0.25);
+        }
+    }
+    assert!(nearest > 2e-5, "a grid point at |H − 1/4| = {nearest}");
+    assert_eq!(
+        m.n - m.capsized - m.diverged,
+        inside,
+        "safe points against the points inside the loop (dt = {})",
+        s.sim().dt
+    );
+    assert_eq!(inside, 3021);
+    // The loop's area within the window, 2∫(1 − α²)/√2 dα over [−0.95, 0.95] =
+    // √2 (1.9 − 2 · 0.95³/3), against the points' cells: a cell misclassified must meet
+    // the boundary, whose length (two arcs of v = ±(1 − α²)/√2, under 2 × 2.5) times
+    // the cell's diagonal bounds the difference.
+    let area = std::f64::consts::SQRT_2 * (1.9 - 2.0 * 0.95_f64.powi(3) / 3.0);
+    let counted = inside as f64 * da * dr;
+    assert!(
+        (counted - area).abs() <= 5.0 * (da * da + dr * dr).sqrt(),
+        "{counted} against {area}"
+    );
+}
+
+/// Melnikov's threshold for a transverse heteroclinic tangle of the softening ship
+/// α'' + β α' + α − α³ = F sin Ω t: F_M = 2 β sinh(π Ω/√2) / (3 π Ω).
+fn softening_melnikov(beta: f64, omega: f64) -> f64 {
+    use std::f64::consts::{PI, SQRT_2};
+    2.0 * beta * (PI * omega / SQRT_2).sinh() / (3.0 * PI * omega)
+}
+
+#[test]
+fn the_softening_melnikov_threshold_matches_its_integrals() {
+    // Along α0 = tanh(t/√2), p0 = α0' = sech²(t/√2)/√2 (even in t),
+    // M(t0) = −β ∫ p0² dt + F ∫ p0(t) sin(Ω (t + t0)) dt = −β ∫ p0² + F sin(Ω t0) ∫ p0 cos(Ω t),
+    // with ∫ p0² = 2√2/3 and ∫ p0 cos(Ω t) = √2 π Ω / sinh(π Ω/√2) (from
+    // ∫ sech² s cos(k s) ds = π k / sinh(π k/2)); M changes sign, and the manifolds
+    // cross, once F ∫ p0 cos(Ω t) ≥ β ∫ p0². Midpoint rule on [−60, 60]: p0 decays like
+    // e^{−√2|t|}, so the tails (e^{−84}) and the O(h²) error are far below 1e-9.
+    let p0 = |t: f64| {
+        let s = 1.0 / (t * std::f64::consts::FRAC_1_SQRT_2).cosh();
+        s * s * std::f64::consts::FRAC_1_SQRT_2
+    };
+    let (n, a, b) = (240_000, -60.0, 60.0);
+    let h = (b - a) / n as f64;
+    for omega in [0.6, 0.85, 1.0, 1.2] {
+        let (mut damp, mut force) = (0.0, 0.0);
+        for k in 0..n {
+            let t = a + (k as f64 + 0.5) * h;
+            damp += p0(t) * p0(t) * h;
+            force += p0(t) * (omega * t).cos() * h;
+        }
+        assert!(
+            (damp - 2.0 * std::f64::consts::SQRT_2 / 3.0).abs() < 1e-9,
+            "∫p0² = {damp}"
+        );
+        let f_m = 0.1 * damp / force;
+        assert!(
+            (f_m / softening_melnikov(0.1, omega) - 1.0).abs() < 1e-8,
+            "Ω = {omega}: {f_m} vs {}",
+            softening_melnikov(0.1, omega)
+        );
+    }
+    // The README's figure.
+    assert!((softening_melnikov(0.1, 0.85) - 0.080592).abs() < 1e-6);
+}
+
+#[test]
+fn the_hull_keys_at_their_defaults_leave_the_papers_studies_byte_identical() {
+    // Every real-ship key defaults to the paper's plant (14). Naming the defaults
+    // explicitly (the escape curve, no quadratic or cubic damping) must change no byte
+    // of the tables: the hull's code path reproduces the paper's to the bit, so studies
+    // written before these keys existed give the results they gave.
+    let examples = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples");
+    let tmp = tempfile::tempdir().expect("tmp");
+    for (name, overrides) in [
+        ("paper", &["samples=8"][..]),
+        ("resonance", &["samples=4", "sim.duration=20.0"][..]),
+        ("controllers", &["samples=4"][..]),
+    ] {
+        let file = examples.join(format!("{name}.toml"));
+        let file = file.to_str().expect("utf-8 path");
+        let run = |out: &str, extra: &[&str]| {
+            let mut args = vec!["sweep", file, "-o", out, "--quiet", "--samples"];
+            for s in overrides.iter().chain(extra) {
+                args.extend(["--set", s]);
+            }
+            let o = crate::support::rollcli(tmp.path(), &args);
+            assert!(
+                o.status.success(),
+                "rollcli {args:?}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            tmp.path().join(out)
+        };
+        let plain = run(&format!("{name}-plain"), &[]);
+        let named = run(
+            &format!("{name}-named"),
+            &[
+                "plant.restoring=\"escape\"",
+                "plant.beta2=0.0",
+                "plant.beta3=0.0",
+            ],
+        );
+        for table in [
+            "samples.csv",
+            "summary.csv",
+            "samples.parquet",
+            "summary.parquet",
+        ] {
+            let (a, b) = (plain.join(table), named.join(table));
+            let a = std::fs::read(&a).unwrap_or_else(|e| panic!("{}: {e}", a.display()));
+            let b = std::fs::read(&b).unwrap_or_else(|e| panic!("{}: {e}", b.display()));
+            assert!(a == b, "{name}: {table} differs with the defaults named");
+        }
+    }
+}
+
+#[test]
+fn the_softening_basin_erodes_only_after_its_melnikov_threshold() {
+    // The symmetric curve's counterpart of tests/literature.rs's escape-equation curve:
+    // β = 0.1, Ω = 0.85, F = r F_M with F_M = 0.0806, the safe fraction s of the grid of
+    // initial states above after 100 time units. Melnikov's theory says the stable and
+    // unstable manifolds of the hilltop orbits do not cross below F_M, so the basin keeps
+    // a smooth boundary there; erosion needs F > F_M.
+    let f_m = softening_melnikov(0.1, 0.85);
+    let ratios = [0.0, 0.5, 0.8, 1.0, 1.3, 1.6, 2.0];
+    let amplitudes: Vec<String> = ratios.iter().map(|r| format!("{}", r * f_m)).collect();
+    let text = format!(
+        "seed = 1\nsamples = 1\n\
+         [sim]\ndt = 0.02\nduration = 100.0\n\
+         [plant]\nbeta = 0.1\nrestoring = \"softening\"\n\
+         [wave]\namplitude = [{}]\nomega = 0.85\n\
+         [controller]\nlaw = \"off\"\n\
+         [basin]\nalpha = {{ from = -0.95, to = 0.95, steps = 77 }}\n\
+         rate = {{ from = -0.8, to = 0.8, steps = 65 }}\n{ACTUATOR}",
+        amplitudes.join(", ")
+    );
+    let s = study(&text);
+    let cells = crate::support::run_study(&s);
+    let fraction: Vec<f64> = cells
+        .iter()
+        .map(|c| {
+            let m = &c.summary;
+            (m.n - m.capsized - m.diverged) as f64 / m.n as f64
+        })
+        .collect();
+    let at = |r: f64| fraction[ratios.iter().position(|&x| x == r).unwrap_or(0)];
+    // Measured (this grid, wave phase 0; in brackets the range over phases 0, 1, …, 5):
+    // s = 0.727, 0.721 [0.721, 0.725], 0.713 [0.713, 0.722], 0.703 [0.703, 0.722],
+    // 0.652 [0.652, 0.670], 0.321 [0.308, 0.321], 0.141 [0.135, 0.143].
+    // 1. With β > 0 and F = 0, H decreases along every path, so the grid points inside
+    //    the heteroclinic loop (3021 of 5005, previous test) are safe: a rigorous floor.
+    assert!(
+        at(0.0) >= 3021.0 / 5005.0 && at(0.0) < 1.0,
+        "s(0) = {}",
+        at(0.0)
+    );
+    // 2. Flat below F_M: the smooth basin boundary moves by O(F) only (at most 0.014 over
+    //    the phases; allowed 0.03), and little at F_M itself (at least 0.967 s(0)).
+    for r in [0.5, 0.8] {
+        assert!(at(0.0) - at(r) <= 0.03, "s({r}) = {}", at(r));
+    }
+    assert!(at(1.0) >= 0.95 * at(0.0), "s(1) = {}", at(1.0));
+    // 3. Eroded once the tangle has set in (at most 0.44 and 0.20 of s(0) over phases).
+    assert!(at(1.6) <= 0.6 * at(0.0), "s(1.6) = {}", at(1.6));
+    assert!(at(2.0) <= 0.3 * at(0.0), "s(2) = {}", at(2.0));
+    // 4. A cliff, not a trend: the drop from 1.3 F_M to 1.6 F_M dwarfs the one below
+    //    F_M/2 (by a factor of at least 59 over the phases; allowed 10).
+    assert!(
+        at(1.3) - at(1.6) >= 10.0 * (at(0.0) - at(0.5)),
+        "{fraction:?}"
+    );
 }

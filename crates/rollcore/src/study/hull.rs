@@ -250,10 +250,12 @@ pub(super) fn hull_model(spec: &StudySpec) -> Result<HullModel, ParamError> {
         }
     };
     let sh = spec.ship.as_ref();
-    let nonlinear_damping = spec.plant.beta2.is_some()
-        || spec.plant.beta3.is_some()
+    // A coefficient named at its default, a fixed 0, leaves the paper's plant (and its
+    // kernel, hence its bits): only a value that can differ from 0 makes the option.
+    let nonlinear_damping = in_use(&spec.plant.beta2)
+        || in_use(&spec.plant.beta3)
         || sh.is_some_and(|s| {
-            s.damping_n.is_some() || s.damping_b2.is_some() || s.damping_b3.is_some()
+            in_use(&s.damping_n) || in_use(&s.damping_b2) || in_use(&s.damping_b3)
         });
     let gust = match spec.wind.as_ref().map(|w| (w.gust, w.components)) {
         None | Some((GustKind::None, _)) => Gust::None,
@@ -267,7 +269,7 @@ pub(super) fn hull_model(spec: &StudySpec) -> Result<HullModel, ParamError> {
         curve,
         estimate,
         gm_error: false,
-        scale_error: e.gz_scale_error.is_some(),
+        scale_error: in_use(&e.gz_scale_error),
         modulation,
         envelope,
         cancel_parametric: c.cancel_parametric,
@@ -278,7 +280,7 @@ pub(super) fn hull_model(spec: &StudySpec) -> Result<HullModel, ParamError> {
         ship: ship.map(|p| p.scales),
         ..HullModel::default()
     };
-    Ok(hull.with_gm_error(e.gm_error.is_some()))
+    Ok(hull.with_gm_error(in_use(&e.gm_error)))
 }
 
 /// The capsize thresholds in plant units: the positive one (given, in degrees, or 1 = the
@@ -664,4 +666,14 @@ pub(super) fn fastest(hull: &HullModel, encounter_hi: f64) -> Option<(f64, &'sta
         );
     }
     fastest
+}
+
+/// Whether an optional coefficient whose default is 0 can take another value: absent or
+/// a fixed 0 is the default.
+fn in_use(p: &Option<Param>) -> bool {
+    match p {
+        None => false,
+        Some(Param::Fixed(v)) => *v != 0.0,
+        Some(_) => true,
+    }
 }

@@ -472,7 +472,7 @@ param_table! {
         key: "estimate.gm_error", domain: Domain::RELATIVE_ERROR, default: ParamDefault::Value(0.0),
         beyond_paper: true, batch: None, label: "relative GM error of r̂", unit: "",
         read: |s| s.estimate.gm_error.as_ref(), write: |p, v| p.extras.hull.gm_error = v,
-        doc: "Relative GM error e of the controller's curve, r̂ = r + e sin(φv α)/φv (a KG error; needs [ship]).",
+        doc: "Relative GM error e of the controller's curve, r̂ = r + e sin(φv α)/φv (a KG error; needs `[ship]`).",
     }
     GzScaleError {
         key: "estimate.gz_scale_error", domain: Domain::RELATIVE_ERROR, default: ParamDefault::Value(0.0),
@@ -485,42 +485,42 @@ param_table! {
         default: ParamDefault::Twin { of: ParamId::Alpha0, scale: Scale::Degrees },
         beyond_paper: false, batch: None, label: "initial roll φ(0)", unit: "°",
         read: |s| s.initial.alpha_deg.as_ref(), write: |_p, _v| {},
-        doc: "Initial roll angle in degrees (with [ship]).",
+        doc: "Initial roll angle in degrees (with `[ship]`).",
     }
     Rate0DegS {
         key: "initial.rate_deg_s", domain: Domain::INITIAL,
         default: ParamDefault::Twin { of: ParamId::Rate0, scale: Scale::DegreesPerSecond },
         beyond_paper: false, batch: None, label: "initial roll rate φ'(0)", unit: "°/s",
         read: |s| s.initial.rate_deg_s.as_ref(), write: |_p, _v| {},
-        doc: "Initial roll rate in degrees per second (with [ship]).",
+        doc: "Initial roll rate in degrees per second (with `[ship]`).",
     }
     WindLeverM {
         key: "wind.lever_m", domain: Domain::ANY,
         default: ParamDefault::Twin { of: ParamId::WindLever, scale: Scale::Lever },
         beyond_paper: false, batch: None, label: "steady wind lever l_w1", unit: "m",
         read: |s| s.wind.as_ref().and_then(|w| w.lever_m.as_ref()), write: |_p, _v| {},
-        doc: "Steady wind heeling lever l_w1 in metres (with [ship]).",
+        doc: "Steady wind heeling lever l_w1 in metres (with `[ship]`).",
     }
     GustLeverM {
         key: "wind.gust_lever_m", domain: Domain::ANY,
         default: ParamDefault::Twin { of: ParamId::GustLever, scale: Scale::Lever },
         beyond_paper: false, batch: None, label: "gust lever l_w2", unit: "m",
         read: |s| s.wind.as_ref().and_then(|w| w.gust_lever_m.as_ref()), write: |_p, _v| {},
-        doc: "Step gust lever l_w2 in metres (with [ship]).",
+        doc: "Step gust lever l_w2 in metres (with `[ship]`).",
     }
     GustTimeS {
         key: "wind.gust_time_s", domain: Domain::NONNEG,
         default: ParamDefault::Twin { of: ParamId::GustTime, scale: Scale::Seconds },
         beyond_paper: false, batch: None, label: "gust start", unit: "s",
         read: |s| s.wind.as_ref().and_then(|w| w.gust_time_s.as_ref()), write: |_p, _v| {},
-        doc: "When the step gust starts, in seconds (with [ship]).",
+        doc: "When the step gust starts, in seconds (with `[ship]`).",
     }
     GustRiseS {
         key: "wind.gust_rise_s", domain: Domain::NONNEG,
         default: ParamDefault::Twin { of: ParamId::GustRise, scale: Scale::Seconds },
         beyond_paper: false, batch: None, label: "gust rise time", unit: "s",
         read: |s| s.wind.as_ref().and_then(|w| w.gust_rise_s.as_ref()), write: |_p, _v| {},
-        doc: "Rise time of the step gust in seconds (with [ship]).",
+        doc: "Rise time of the step gust in seconds (with `[ship]`).",
     }
     EncounterOmegaRadS {
         key: "parametric.encounter_omega_rad_s", domain: Domain::NONNEG,
@@ -528,7 +528,7 @@ param_table! {
         beyond_paper: false, batch: None, label: "encounter frequency ωe", unit: "rad/s",
         read: |s| s.parametric.as_ref().and_then(|p| p.encounter_omega_rad_s.as_ref()),
         write: |_p, _v| {},
-        doc: "Encounter frequency ωe in rad/s (with [ship]).",
+        doc: "Encounter frequency ωe in rad/s (with `[ship]`).",
     }
     ShipZeta {
         key: "ship.damping_zeta", domain: Domain::ANY,

@@ -579,7 +579,7 @@ pub struct ParametricSpec {
     /// "curve" ((1 + h) r(α), default) or "linear" (r(α) + h α).
     #[serde(default = "curve_modulation")]
     pub modulation: Modulation,
-    /// "regular" (e = 1, default), "wave" (the envelope of the irregular [wave]) or a
+    /// "regular" (e = 1, default), "wave" (the envelope of the irregular `[wave]`) or a
     /// sea of its own `{ spectrum, gamma, components }` peaked at Ωe.
     #[serde(default, skip_serializing_if = "EnvelopeSpec::is_regular")]
     pub envelope: EnvelopeSpec,

@@ -229,6 +229,10 @@ pub struct Traces {
     pub runs: Vec<(String, RecordedRun)>,
     /// α beyond which the ship capsizes, drawn as a line.
     pub capsize_threshold: Option<f64>,
+    /// Title of the roll-angle axis.
+    pub alpha_title: String,
+    /// Title of the time axis.
+    pub time_title: String,
 }
 
 /// One estimate with its 95 % interval, or only an upper bound.
@@ -282,6 +286,19 @@ pub enum Plot {
     Traces(Traces),
     /// Estimates with intervals on a log scale.
     LogEstimates(LogEstimates),
+}
+
+impl Plot {
+    /// Every axis and colour-bar title, to be rewritten in place.
+    pub fn titles_mut(&mut self) -> Vec<&mut String> {
+        match self {
+            Plot::Heatmap(h) => vec![&mut h.x_title, &mut h.y_title, &mut h.scale.title],
+            Plot::Lines(l) => vec![&mut l.x_title, &mut l.y_title],
+            Plot::Ecdf(e) => vec![&mut e.x_title, &mut e.y_title],
+            Plot::Traces(t) => vec![&mut t.alpha_title, &mut t.time_title],
+            Plot::LogEstimates(e) => vec![&mut e.x_title, &mut e.y_title],
+        }
+    }
 }
 
 /// A figure of the report.
@@ -879,7 +896,7 @@ fn draw_traces<DB: DrawingBackend>(t: &Traces, area: &DrawingArea<DB, Shift>) ->
             .configure_mesh()
             .x_label_formatter(&axis_number)
             .y_label_formatter(&axis_number)
-            .y_desc("roll angle α (φv)")
+            .y_desc(t.alpha_title.as_str())
             .y_labels(6)
             .light_line_style(RGBColor(238, 238, 238))
             .bold_line_style(RGBColor(218, 218, 218))
@@ -941,7 +958,7 @@ fn draw_traces<DB: DrawingBackend>(t: &Traces, area: &DrawingArea<DB, Shift>) ->
             .configure_mesh()
             .x_label_formatter(&axis_number)
             .y_label_formatter(&axis_number)
-            .x_desc("time t (1/ω0)")
+            .x_desc(t.time_title.as_str())
             .y_desc("torque (plant units)")
             .y_labels(5)
             .light_line_style(RGBColor(238, 238, 238))

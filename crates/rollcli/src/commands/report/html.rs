@@ -355,6 +355,14 @@ pub fn document(p: &Page<'_>) -> String {
     let _ = writeln!(out, "<style>{STYLE}</style>\n</head>\n<body>");
     let _ = writeln!(out, "<h1>{}</h1>", escape(p.heading));
     out.push_str("<p>Units: the roll angle α is in units of the angle of vanishing stability φv, time in 1/ω0 (ω0 the natural roll frequency), wave moments and torques in plant units; the actuator's speeds are in rad/s, masses in kg, lengths in m.</p>\n");
+    if let Some(ship) = p.run.and_then(super::units::ShipUnits::from_run) {
+        let _ = writeln!(
+            out,
+            "<p>This study's ship (<code>[ship]</code>): φv = {}°, 1/ω0 = {} s. The figures give both; the tables have columns in degrees and seconds beside those in plant units (names ending in <code>_deg</code>, <code>_s</code>).</p>",
+            sig4(ship.angle_deg),
+            sig4(ship.time_s)
+        );
+    }
 
     out.push_str("<h2 id=\"study\">The study</h2>\n");
     match p.run {

@@ -339,6 +339,18 @@ fn build(sweep: &SweepDir, sel: &Selection, worst: usize) -> Report {
             Err(e) => notes.push(format!("{e:#}: no time series are shown")),
         }
     }
+    // A ship's study: each plant unit in a title also gets its size in seconds or degrees.
+    if let Some(ship) = sweep.run.as_ref().and_then(units::ShipUnits::from_run) {
+        for f in &mut figures {
+            for t in f.plot.titles_mut().into_iter().chain([
+                &mut f.title,
+                &mut f.subtitle,
+                &mut f.caption,
+            ]) {
+                *t = ship.annotate(t);
+            }
+        }
+    }
     Report {
         figures,
         notes,
@@ -807,6 +819,8 @@ fn traces(sweep: &SweepDir, sel: &Selection, runs: Vec<trajectories::RecordedRun
         plot: Plot::Traces(Traces {
             runs,
             capsize_threshold: threshold,
+            alpha_title: units::title("alpha"),
+            time_title: units::title("t"),
         }),
     }
 }

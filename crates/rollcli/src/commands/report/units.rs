@@ -45,9 +45,72 @@ pub fn is_fraction(key: &str) -> bool {
     key.contains("probability") || key.contains("fraction") || key.starts_with("capsize_ci_")
 }
 
+/// What one plant unit is for a ship's study (`[ship]`, from run.json's `ship` scales):
+/// the time unit 1/ω0 in seconds and the angle unit φv in degrees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShipUnits {
+    /// 1/ω0 (s).
+    pub time_s: f64,
+    /// φv (degrees).
+    pub angle_deg: f64,
+}
+
+impl ShipUnits {
+    /// The units a run.json records (`ship.time_unit_s`, `ship.angle_unit_deg`), or
+    /// `None` for a study in plant units only.
+    pub fn from_run(run: &serde_json::Value) -> Option<Self> {
+        let ship = run.get("ship")?;
+        let time_s = ship.get("time_unit_s")?.as_f64()?;
+        let angle_deg = ship.get("angle_unit_deg")?.as_f64()?;
+        (time_s.is_finite() && time_s > 0.0 && angle_deg.is_finite() && angle_deg > 0.0)
+            .then_some(Self { time_s, angle_deg })
+    }
+
+    /// `title` with each plant unit given its size beside it: "(1/ω0)" becomes
+    /// "(1/ω0 = 3.979 s)" and "(φv)" "(φv = 67.28°)", so the axes read in seconds and
+    /// degrees as well as in plant units.
+    pub fn annotate(&self, title: &str) -> String {
+        title
+            .replace(
+                "(1/ω0)",
+                &format!("(1/ω0 = {} s)", significant(self.time_s)),
+            )
+            .replace("(φv)", &format!("(φv = {}°)", significant(self.angle_deg)))
+    }
+}
+
+/// `v` to 4 significant digits, without trailing zeros.
+fn significant(v: f64) -> String {
+    let digits = (3 - v.abs().log10().floor() as i32).max(0) as usize;
+    let s = format!("{v:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_ships_plant_units_get_their_size_in_seconds_and_degrees() {
+        let run = serde_json::json!({"ship": {"time_unit_s": 3.9788735772973833, "angle_unit_deg": 67.278729931}});
+        let u = ShipUnits::from_run(&run).expect("ship units");
+        assert_eq!(
+            u.annotate(&title("settling_time_p90")),
+            "p90 settling time (1/ω0 = 3.979 s)"
+        );
+        assert_eq!(u.annotate(&title("alpha")), "roll angle α (φv = 67.28°)");
+        assert_eq!(
+            u.annotate(&title("capsize_probability")),
+            "capsize probability"
+        );
+        assert_eq!(ShipUnits::from_run(&serde_json::json!({"seed": 1})), None);
+        assert_eq!(significant(25.0), "25");
+        assert_eq!(significant(0.125), "0.125");
+    }
 
     #[test]
     fn known_keys_carry_units_and_unknown_keys_show_themselves() {
