@@ -347,7 +347,6 @@ fn every_example_validates_and_sweeps_quickly_with_the_columns_of_its_options() 
         ("containership", &["sim.duration=20.0"], true, false),
         ("controllers", &[], false, false),
         ("digital_controller", &[], false, false),
-        ("gust", &["sim.duration=10.0"], true, false),
         // Sequential sampling takes whole blocks of samples.
         (
             "exposure_rates",
@@ -355,6 +354,7 @@ fn every_example_validates_and_sweeps_quickly_with_the_columns_of_its_options() 
             false,
             false,
         ),
+        ("gust", &["sim.duration=10.0"], true, false),
         ("irregular_sea", &["sim.duration=20.0"], true, false),
         (
             "markov_sea",
