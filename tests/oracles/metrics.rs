@@ -936,3 +936,32 @@ fn a_run_counts_as_settled_only_after_staying_in_the_band_for_the_dwell_time() {
     assert_eq!(dropped.peak_abs_alpha, free.peak_abs_alpha);
     assert_eq!(dropped.rms_alpha, free.rms_alpha);
 }
+
+#[test]
+fn a_capsize_early_in_a_step_never_gives_a_negative_effort() {
+    // The fuzzer's case: α'(0) = 65536 tips the ship over 1.06e-5 into the first step,
+    // while the rate-limited rotor's torque grows from 0 at the start: the quadratic through the step's u² values dips below 0 near its start,
+    // and ∫₀^f of it was −4.4e-3 / 6 · h. ∫u² dt over [0, t_c] of u² ≥ 0 lies in
+    // [0, whole step's]: it must be at least 0 and at most the whole step's RK4 rule,
+    // u_max² h here (|u| ≤ u_max at every stage).
+    let sim = settings(0.01, 1.0);
+    let mut p = sample(
+        0.5,
+        (2.0, 3.0),
+        wave(1.0, 2.0, 4.546960119648491, 0.0),
+        UnbalancedMassActuator::paper(10.0),
+        (0.3, 65536.0),
+    );
+    // A rotor that spins up at a finite rate: its torque starts from 0.
+    p.extras.limits.rate_limit = 67.78170191441737;
+    let (m, _) = support::record(&sim, &p, 1);
+    assert!(m.capsized, "{m:?}");
+    let t_c = m.capsize_time.expect("a capsize time");
+    assert!(t_c < 0.01 * sim.dt, "t_c = {t_c}");
+    let u_max = p.actuator.max_torque();
+    assert!(
+        m.control_effort >= 0.0 && m.control_effort <= u_max * u_max * sim.dt,
+        "effort {} for a capsize at {t_c}",
+        m.control_effort
+    );
+}

@@ -263,12 +263,18 @@ impl<L: Lane> MetricsLanes<L> {
         self.peak_abs = self
             .peak_abs
             .simd_max(threshold.simd_abs().select(caps, zero));
-        // 6 ∫₀^f p(θ) dθ for the quadratic p through (0, a), (1/2, m2 / 2), (1, b).
+        // 6 ∫₀^f p(θ) dθ for the quadratic p through (0, a), (1/2, m2 / 2), (1, b). The
+        // quadratic through values of u² ≥ 0 can dip below 0 (u² small at the start and
+        // large at the end, as when the rotor spins up), but ∫₀^f u² lies between 0 and
+        // the whole step's: the part is kept within [0, effort], so that ∫u² dt is never
+        // negative nor more than the whole step gives.
         let [a, m2, b] = u_sq;
         let f2 = frac * frac;
-        let partial = a * frac * L::splat(6.0)
+        let partial = (a * frac * L::splat(6.0)
             + (m2 * L::splat(2.0) - a * L::splat(3.0) - b) * f2 * L::splat(3.0)
-            + (a - m2 + b) * f2 * frac * L::splat(4.0);
+            + (a - m2 + b) * f2 * frac * L::splat(4.0))
+        .simd_max(zero)
+        .simd_min(effort);
         self.effort -= (effort - partial).select(caps, zero);
         frac
     }
