@@ -13,4 +13,5 @@ mod readme;
 mod reliability;
 mod report;
 mod resume;
+mod ships;
 mod support;

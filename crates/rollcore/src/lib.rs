@@ -90,14 +90,26 @@ pub use lane::{Bools, F64s, F64x4, F64x8, Lane, Mask};
 pub use model::actuator::{ActuatorResponse, MAX_TORQUE, UnbalancedMassActuator, saturate};
 pub use model::actuator_dynamics::{ActuatorLimits, ActuatorModel};
 pub use model::controller::{ControlMode, Gains, Law, Measurement, paper_law};
+pub use model::hull::{
+    DAVENPORT_KAPPA, Envelope, GUST_BAND_HI_HZ, GUST_BAND_LO_HZ, Gust, HullModel, HullParams,
+    Modulation,
+};
 pub use model::markov_sea::{
     DEFAULT_FILTER_ORDER, FILTER_GAMMA_RANGE, FILTER_ORDERS, ShapingFilter,
 };
+pub use model::parametric::envelope_of;
 pub use model::plant::{EscapePlant, INITIAL_LIMIT, InitialState};
 pub use model::random_amplitude::{bin_variances, realize_random_amplitude};
+pub use model::restoring::{
+    GM_TOLERANCE, GzCurve, MAX_POLYNOMIAL_TERMS, MAX_TABLE_NODES, RestoringCurve, gz_curve,
+};
 pub use model::sea::{JONSWAP_GAMMA, MAX_COMPONENTS, SeaModel, SeaState, Spectrum};
+pub use model::ship::{
+    GRAVITY, PERIOD_TOLERANCE, ShipCurve, ShipData, ShipPlant, ShipScales, lever_of,
+};
 pub use model::wave::{RegularWave, WaveKind};
 pub use model::white_noise::{diffusion, half_kick};
+pub use model::wind::{davenport_density, gust_record};
 pub use normals::normal_quantile_as241;
 pub use results::CellResult;
 pub use results::rates::{ExposureSummary, LevelSummary, Rate};
@@ -111,9 +123,11 @@ pub use sample::{
     SampleExtras, SampleKey, SampleParams, SettlingBand, SimSettings, seconds_per_time_unit,
 };
 pub use study::{
-    ActuatorSpec, Axis, BasinSpec, Cell, CellSamples, ControllerSpec, Design, EstimateSpec,
-    ExposureSpec, GainSet, IndexError, InitialSpec, MAX_AXIS_VALUES, MAX_TOTAL_SAMPLES, OutputSpec,
-    Param, PlantSpec, SamplingSpec, ShipSpec, SimSpec, Study, StudySpec, WaveSpec,
+    ActuatorSpec, Axis, BasinSpec, Cell, CellSamples, ControllerSpec, CurvePreset, CurveTable,
+    Design, EnvelopeName, EnvelopeSea, EnvelopeSpec, EstimateSpec, ExposureSpec, GainSet, GustKind,
+    GzSpec, IndexError, InitialSpec, MAX_AXIS_VALUES, MAX_TOTAL_SAMPLES, OutputSpec, Param,
+    ParametricSpec, PlantSpec, RestoringSpec, SamplingSpec, ShipPreset, ShipSpec, SimSpec, Study,
+    StudySpec, WaveSpec, WindSpec,
 };
 pub use sweep::{
     DEFAULT_SAMPLES_IN_FLIGHT, Delivery, MemoryEstimate, OpenCell, SweepOptions, SweepStop,

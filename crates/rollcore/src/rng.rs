@@ -50,12 +50,20 @@ pub enum Purpose {
     SeaState = 7,
     /// The Rayleigh amplitudes of a Gaussian-amplitude sea's components (long layout).
     SeaAmplitudes = 8,
+    /// Bin jitters and phases of a Davenport gust record (keyed by cell and sample).
+    Gust = 9,
+    /// Bin jitters and phases of the sea whose envelope a parametric modulation follows
+    /// (keyed by cell and sample).
+    ParametricSea = 10,
 }
 
 impl Purpose {
     /// Whether the purpose's streams use the long layout ([`Stream::block_pair`]).
     pub fn is_long(self) -> bool {
-        self as u8 >= Purpose::ForceNoise as u8
+        matches!(
+            self,
+            Purpose::ForceNoise | Purpose::SeaNoise | Purpose::SeaState | Purpose::SeaAmplitudes
+        )
     }
 }
 
@@ -226,6 +234,7 @@ mod tests {
             Stream::new(5, 7, 11, Purpose::SeaNoise).block_pair(3)
         );
         assert!(!Purpose::Noise.is_long() && Purpose::SeaAmplitudes.is_long());
+        assert!(!Purpose::Gust.is_long() && !Purpose::ParametricSea.is_long());
     }
 
     #[test]

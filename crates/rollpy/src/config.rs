@@ -107,8 +107,38 @@ pub fn load_with(
     Study::new(spec).map_err(|e| param_error(py, &pre, &e))
 }
 
-/// The study (TOML text or a dict) as written, with the overrides `sets` applied.
+/// The study (TOML text or a dict) as written, with the overrides `sets` applied and a
+/// GZ table in a CSV file (`ship.gz.csv`) read and put inline: relative to the study
+/// file (its label), else to the working directory.
 pub fn load_spec(
+    py: Python<'_>,
+    config: &Bound<'_, PyAny>,
+    label: Option<&str>,
+    sets: &[String],
+) -> PyResult<StudySpec> {
+    let mut spec = spec_with_sets(py, config, label, sets)?;
+    let pre = prefix(label);
+    let parse = |message: String| config_error(py, format!("{pre}{message}"), None, None, None);
+    if let Some(csv) = studyfile::gz_csv(&spec).map(str::to_owned) {
+        let base = label
+            .map(std::path::Path::new)
+            .filter(|p| p.is_file())
+            .and_then(std::path::Path::parent)
+            .unwrap_or(std::path::Path::new(""));
+        let file = base.join(&csv);
+        let table = std::fs::read_to_string(&file).map_err(|e| {
+            parse(format!(
+                "ship.gz.csv = \"{csv}\": cannot read {}: {e}",
+                file.display()
+            ))
+        })?;
+        studyfile::inline_gz_csv(&mut spec, &table, &csv).map_err(parse)?;
+    }
+    Ok(spec)
+}
+
+/// The study (TOML text or a dict) as written, with the overrides `sets` applied.
+fn spec_with_sets(
     py: Python<'_>,
     config: &Bound<'_, PyAny>,
     label: Option<&str>,

@@ -436,11 +436,13 @@ fn run_batch<'py>(
         settling,
         settling_dwell,
         capsize_threshold,
+        capsize_threshold_negative: None,
         control: match control_period {
             Some(period) => ControlMode::Sampled { period },
             None => ControlMode::Continuous,
         },
         model: Default::default(),
+        hull: Default::default(),
         exposure: None,
         roll_period: None,
     };

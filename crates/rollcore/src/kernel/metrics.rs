@@ -10,7 +10,7 @@ use crate::sample::SimSettings;
 /// Everything measured on one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SampleMetrics {
-    /// α passed the capsize threshold.
+    /// α passed a capsize threshold (either side).
     pub capsized: bool,
     /// When α crossed the threshold (linear interpolation within the step).
     pub capsize_time: Option<f64>,
@@ -122,6 +122,8 @@ pub(crate) struct MetricsLanes<L: Lane> {
     /// The part of the stopping step before the stop: the interpolated crossing of a
     /// capsize, 1 for a divergence.
     stop_frac: L,
+    /// The capsize level a lane crossed (the positive or the negative threshold).
+    stop_level: L,
 }
 
 /// The values at the end of a recorded run: the end of the last step, or the
@@ -173,6 +175,7 @@ impl<L: Lane> MetricsLanes<L> {
             stop_n: L::splat(0.0),
             stop_prev: L::splat(0.0),
             stop_frac: L::splat(1.0),
+            stop_level: L::splat(0.0),
         }
     }
 
@@ -241,25 +244,37 @@ impl<L: Lane> MetricsLanes<L> {
         self.stop_n = n.select(stopping, self.stop_n);
         self.stop_prev = prev.select(stopping, self.stop_prev);
         // The linear crossing of the threshold within the step (1 when the end state is
-        // not a number to interpolate to).
-        let interpolable = now.simd_le(L::splat(f64::MAX)) & now.simd_gt(prev);
+        // not a number to interpolate to). A lane that capsized crossed `threshold` from
+        // `prev` on its side, so now > prev above a positive threshold and now < prev
+        // below a negative one.
+        let interpolable =
+            now.simd_abs().simd_le(L::splat(f64::MAX)) & (now.simd_gt(prev) | now.simd_lt(prev));
         let crossing = ((threshold - prev) / (now - prev))
             .simd_max(zero)
             .simd_min(one);
         let frac = crossing.select(caps & interpolable, one);
         self.stop_frac = frac.select(stopping, self.stop_frac);
+        self.stop_level = threshold.select(stopping, self.stop_level);
         // The step was counted whole in `actuation`: count only its part before t_c. The
         // whole steps are an exact integer k, and k + f rounds as the run's span n + f
         // does, so that a run saturated throughout has a fraction of exactly 1 and a
         // tiny f is not lost to cancellation (as 1 − (1 − f) would lose it).
         self.sat_steps = (self.sat_steps - one + frac).select(saturated & caps, self.sat_steps);
-        self.peak_abs = self.peak_abs.simd_max(threshold.select(caps, zero));
-        // 6 ∫₀^f p(θ) dθ for the quadratic p through (0, a), (1/2, m2 / 2), (1, b).
+        self.peak_abs = self
+            .peak_abs
+            .simd_max(threshold.simd_abs().select(caps, zero));
+        // 6 ∫₀^f p(θ) dθ for the quadratic p through (0, a), (1/2, m2 / 2), (1, b). The
+        // quadratic through values of u² ≥ 0 can dip below 0 (u² small at the start and
+        // large at the end, as when the rotor spins up), but ∫₀^f u² lies between 0 and
+        // the whole step's: the part is kept within [0, effort], so that ∫u² dt is never
+        // negative nor more than the whole step gives.
         let [a, m2, b] = u_sq;
         let f2 = frac * frac;
-        let partial = a * frac * L::splat(6.0)
+        let partial = (a * frac * L::splat(6.0)
             + (m2 * L::splat(2.0) - a * L::splat(3.0) - b) * f2 * L::splat(3.0)
-            + (a - m2 + b) * f2 * frac * L::splat(4.0);
+            + (a - m2 + b) * f2 * frac * L::splat(4.0))
+        .simd_max(zero)
+        .simd_min(effort);
         self.effort -= (effort - partial).select(caps, zero);
         frac
     }
@@ -338,7 +353,7 @@ impl<L: Lane> MetricsLanes<L> {
             let whole = sum - 0.5 * (first + prev * prev);
             if self.capsized.test(i) {
                 let f = self.stop_frac.extract(i);
-                let c = sim.capsize_threshold;
+                let c = self.stop_level.extract(i);
                 (whole + 0.5 * f * (prev * prev + c * c), n + f)
             } else {
                 (whole, n)

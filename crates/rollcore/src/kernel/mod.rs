@@ -13,6 +13,7 @@
 pub(crate) mod detailed;
 pub(crate) mod dispatch;
 pub(crate) mod exposure;
+pub(crate) mod hull;
 pub(crate) mod integrate;
 pub(crate) mod metrics;
 pub(crate) mod paper;
@@ -45,7 +46,7 @@ impl Kernel {
     /// The fastest kernel that computes `params` under `sim`: the paper's when neither the
     /// settings nor any sample use an option beyond the paper.
     pub fn for_samples(sim: &SimSettings, params: &[SampleParams]) -> Kernel {
-        if !sim.model.beyond_paper()
+        if !sim.beyond_paper()
             && sim.exposure.is_none()
             && params.iter().all(SampleParams::has_paper_options)
         {
@@ -179,7 +180,7 @@ mod tests {
         let sim = SimSettings::new(1e-3, 5.0);
         let mut p = SampleParams::paper_case(0.5, 10.0, 1.0);
         assert_eq!(Kernel::for_samples(&sim, &[p]), Kernel::Paper);
-        let mut off = sim;
+        let mut off = sim.clone();
         off.model.compare_off = true;
         assert_eq!(Kernel::for_samples(&off, &[p]), Kernel::Detailed);
         p.extras.limits.reversal_time = 0.5;

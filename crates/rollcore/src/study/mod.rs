@@ -16,6 +16,7 @@ pub mod params;
 pub mod spec;
 
 mod design;
+mod hull;
 mod rare;
 mod validate;
 
@@ -28,9 +29,10 @@ use crate::model::controller::Gains;
 use crate::sample::{SampleKey, SampleParams, SimSettings};
 use params::{N_PARAMS, ParamDefault, ParamId};
 pub use spec::{
-    ActuatorSpec, BasinSpec, ControllerSpec, Design, EstimateSpec, ExposureSpec, GainSet,
-    InitialSpec, OutputSpec, Param, PlantSpec, SamplingSpec, ShipSpec, SimSpec, StudySpec,
-    WaveSpec,
+    ActuatorSpec, BasinSpec, ControllerSpec, CurvePreset, CurveTable, Design, EnvelopeName,
+    EnvelopeSea, EnvelopeSpec, EstimateSpec, ExposureSpec, GainSet, GustKind, GzSpec, InitialSpec,
+    OutputSpec, Param, ParametricSpec, PlantSpec, RestoringSpec, SamplingSpec, ShipPreset,
+    ShipSpec, SimSpec, StudySpec, WaveSpec, WindSpec,
 };
 
 /// Upper bound on cells × samples, far beyond any real study, against typos like 1e15.
@@ -54,6 +56,8 @@ enum Source {
         error: ParamId,
         relative: bool,
     },
+    /// Not given: an SI twin that sets nothing.
+    Absent,
 }
 
 /// A grid axis of the study.
@@ -160,7 +164,7 @@ impl Study {
             Some(b) => validate::basin_grid(b, &spec.initial)?,
         };
         let per_cell = validate::per_cell(&spec, &basin)?;
-        let resolved = validate::resolve(&spec, per_cell)?;
+        let resolved = validate::resolve(&spec, &sim, per_cell)?;
         validate::digital_controller(&sim, &resolved, run_steps)?;
         validate::ranges(&sim, &resolved, &basin)?;
         validate::step_size(&spec, &sim, &resolved)?;
@@ -358,7 +362,19 @@ impl Study {
                     }
                     // Resolved below, once the truth and the error are known.
                     Source::Estimate { .. } => 0.0,
+                    Source::Absent => f64::NAN,
                 };
+            }
+            // A given SI twin sets its plant-units parameter (the validation made sure a
+            // ship gives the scales and that the two are not both given).
+            if let Some(ship) = &self.sim.hull.ship {
+                for def in params::PARAMS {
+                    if let ParamDefault::Twin { of, scale } = def.default
+                        && self.sources[def.id as usize] != Source::Absent
+                    {
+                        v[of as usize] = v[def.id as usize] * scale.factor(ship);
+                    }
+                }
             }
             for (k, source) in self.sources.iter().enumerate() {
                 if let Source::Estimate {
@@ -411,8 +427,11 @@ impl Source {
         match given {
             None => match def.default {
                 // Only a white-noise sea may leave out a required key (wave.amplitude,
-                // wave.omega): validated before, and unused there.
+                // wave.omega): validated before, and unused there. A required key that its
+                // ship twin sets (plant.beta) is overwritten from the twin below.
                 ParamDefault::Required => Source::Fixed(0.0),
+                // An SI twin not given sets nothing.
+                ParamDefault::Twin { .. } => Source::Absent,
                 ParamDefault::Value(v) => Source::Fixed(v),
                 ParamDefault::Estimate {
                     truth,
@@ -506,13 +525,21 @@ mod tests {
 
     #[test]
     fn every_required_parameter_is_read_from_any_study_file() {
-        // Validation requires these keys (a white-noise sea excepted).
+        // Validation requires these keys (a white-noise sea excepted; plant.beta may be
+        // given by its ship twin).
         let spec = study("random", 4).spec().clone();
         for def in params::PARAMS {
             if def.default == ParamDefault::Required {
                 assert!((def.read)(&spec).is_some(), "{}", def.key);
             }
         }
+        let mut no_beta = spec.clone();
+        no_beta.plant.beta = None;
+        let e = Study::new(no_beta).unwrap_err().to_string();
+        assert!(
+            e.contains("plant.beta") && e.contains("ship.damping_zeta"),
+            "{e}"
+        );
     }
 
     #[test]

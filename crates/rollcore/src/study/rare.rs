@@ -129,17 +129,6 @@ pub(super) fn exposure(
     spec: &StudySpec,
     sim: &SimSettings,
 ) -> Result<Option<ExposureSettings>, ParamError> {
-    if let Some(ship) = &spec.ship {
-        match ship.roll_period {
-            None => {
-                return Err(ParamError::missing(
-                    "ship.roll_period",
-                    "the ship's natural roll period in seconds (the only key of [ship] so far)",
-                ));
-            }
-            Some(t) => check_above("ship.roll_period", t, 0.0, false)?,
-        }
-    }
     let Some(e) = &spec.exposure else {
         return Ok(None);
     };
