@@ -373,20 +373,35 @@ fn million_cells() {
     .expect("run");
     let took = start.elapsed();
     let peak = peak_rss_bytes();
-    eprintln!(
-        "10^6 cells: {took:.2?}, RSS {:.0} MB after 2e5 cells, {:.0} MB after 1e6, peak {:.0} MB",
-        rss_early.unwrap_or(0.0) / 1e6,
-        rss_late.unwrap_or(0.0) / 1e6,
-        peak.unwrap_or(0.0) / 1e6
-    );
+
     assert_eq!(delivered, 1_000_000);
     assert_eq!(capsized, 0);
-    // Memory is held per chunk of cells, not per study: 8e5 more cells delivered (each
-    // ~1 KB while in flight) must not grow the process by anything like 800 MB.
+    // Memory is held per chunk of cells, not per study. A cell in flight holds at least
+    // its CellResult and, on the heap, its sample's parameters and metrics: all 10^6
+    // cells at once would take at least 10^6 times that (1.1 GB today). 8e5 more cells
+    // delivered must not grow the process by a fraction of that, and the peak (two
+    // chunks of 65 536 cells in flight, the thread pool, the binary) must stay far below
+    // it: under half.
+    let per_cell = std::mem::size_of::<CellResult>()
+        + std::mem::size_of::<rollcore::SampleParams>()
+        + std::mem::size_of::<rollcore::SampleMetrics>();
+    let all_cells = 1e6 * per_cell as f64;
+    eprintln!(
+        "10^6 cells: {took:.2?}, RSS {:.0} MB after 2e5 cells, {:.0} MB after 1e6, peak {:.0} MB; all cells at least {:.0} MB",
+        rss_early.unwrap_or(0.0) / 1e6,
+        rss_late.unwrap_or(0.0) / 1e6,
+        peak.unwrap_or(0.0) / 1e6,
+        all_cells / 1e6
+    );
     if let (Some(a), Some(b), Some(peak)) = (rss_early, rss_late, peak) {
-        assert!(b - a < 200e6, "RSS grew from {a:e} to {b:e} bytes");
-        // One chunk of 65 536 cells in flight is ~100 MB; all 10^6 cells would be ~1 GB.
-        assert!(peak < 400e6, "peak RSS {peak:e} bytes");
+        assert!(
+            b - a < 0.2 * all_cells,
+            "RSS grew from {a:e} to {b:e} bytes (all cells: {all_cells:e})"
+        );
+        assert!(
+            peak < 0.5 * all_cells,
+            "peak RSS {peak:e} bytes, all cells {all_cells:e} ({per_cell} bytes each)"
+        );
     }
     assert!(took < Duration::from_secs(60), "{took:?}");
 }
