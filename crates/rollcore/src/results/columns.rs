@@ -668,7 +668,7 @@ pub const SHIP_SUMMARY: &[ShipColumn] = &[
     },
     ShipColumn {
         name: "peak_roll_deg_p99",
-        of: "peak_alpha_p99",
+        of: "peak_abs_alpha_p99",
         unit: ShipUnit::Degrees,
         label: "peak roll, p99",
     },
