@@ -35,15 +35,8 @@ fn the_melnikov_threshold_matches_its_integrals() {
         let s = 1.0 / (t / 2.0).cosh();
         1.5 * s * s * (t / 2.0).tanh()
     };
-    let (n, a, b) = (240_000, -60.0, 60.0);
-    let h = (b - a) / n as f64;
     for omega in [0.6, 0.85, 1.0, 1.2] {
-        let (mut damp, mut force) = (0.0, 0.0);
-        for k in 0..n {
-            let t = a + (k as f64 + 0.5) * h;
-            damp += p0(t) * p0(t) * h;
-            force += p0(t) * (omega * t).sin() * h;
-        }
+        let (damp, force) = support::melnikov_integrals(p0, |t| (omega * t).sin());
         assert!((damp - 1.2).abs() < 1e-9, "∫p0² = {damp}");
         let f_m = 0.1 * damp / force;
         assert!(

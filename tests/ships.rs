@@ -366,21 +366,14 @@ fn the_softening_melnikov_threshold_matches_its_integrals() {
     // M(t0) = −β ∫ p0² dt + F ∫ p0(t) sin(Ω (t + t0)) dt = −β ∫ p0² + F sin(Ω t0) ∫ p0 cos(Ω t),
     // with ∫ p0² = 2√2/3 and ∫ p0 cos(Ω t) = √2 π Ω / sinh(π Ω/√2) (from
     // ∫ sech² s cos(k s) ds = π k / sinh(π k/2)); M changes sign, and the manifolds
-    // cross, once F ∫ p0 cos(Ω t) ≥ β ∫ p0². Midpoint rule on [−60, 60]: p0 decays like
-    // e^{−√2|t|}, so the tails (e^{−84}) and the O(h²) error are far below 1e-9.
+    // cross, once F ∫ p0 cos(Ω t) ≥ β ∫ p0². p0 decays like e^{−√2|t|}, within the
+    // quadrature's 1e-9 (support::melnikov_integrals).
     let p0 = |t: f64| {
         let s = 1.0 / (t * std::f64::consts::FRAC_1_SQRT_2).cosh();
         s * s * std::f64::consts::FRAC_1_SQRT_2
     };
-    let (n, a, b) = (240_000, -60.0, 60.0);
-    let h = (b - a) / n as f64;
     for omega in [0.6, 0.85, 1.0, 1.2] {
-        let (mut damp, mut force) = (0.0, 0.0);
-        for k in 0..n {
-            let t = a + (k as f64 + 0.5) * h;
-            damp += p0(t) * p0(t) * h;
-            force += p0(t) * (omega * t).cos() * h;
-        }
+        let (damp, force) = crate::support::melnikov_integrals(p0, |t| (omega * t).cos());
         assert!(
             (damp - 2.0 * std::f64::consts::SQRT_2 / 3.0).abs() < 1e-9,
             "∫p0² = {damp}"

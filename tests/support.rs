@@ -277,3 +277,19 @@ pub fn signal(child: &std::process::Child, sig: i32) {
     let r = unsafe { libc::kill(child.id() as libc::pid_t, sig) };
     assert_eq!(r, 0, "kill({}, {sig})", child.id());
 }
+
+/// The Melnikov integrals along a homoclinic or heteroclinic orbit with rate p0(t):
+/// (∫ p0² dt, ∫ p0(t) w(t) dt) for the forcing's shape w, by the midpoint rule on
+/// [−60, 60] at 240 000 points. For rates that decay like e^{−|t|} or faster the tails
+/// (e^{−60}) and the O(h²) error lie far below 1e-9.
+pub fn melnikov_integrals(p0: impl Fn(f64) -> f64, w: impl Fn(f64) -> f64) -> (f64, f64) {
+    let (n, a, b) = (240_000, -60.0, 60.0);
+    let h = (b - a) / n as f64;
+    let (mut damp, mut force) = (0.0, 0.0);
+    for k in 0..n {
+        let t = a + (k as f64 + 0.5) * h;
+        damp += p0(t) * p0(t) * h;
+        force += p0(t) * w(t) * h;
+    }
+    (damp, force)
+}
