@@ -322,7 +322,7 @@ AMPLITUDE, R_LEVEL = amplitude_for(P_TARGET, T_WINDOW)
 # limit state linear in the inputs, a move from a seed on the level b = r sigma is
 # accepted with probability Phi(-r sqrt((1 - rho) / (1 + rho))) = Phi(-0.16 r): 0.15 at
 # the last level, r = 6.36, inside the 0.1-0.4 that keeps 10-state chains moving
-# (measured: 0.59 at the first level to 0.19 at the last). The default 0.8 gives
+# (measured: 0.59 at the first level to 0.19 at the last). rho = 0.8 gives
 # Phi(-r/3) = 0.02-0.05: chains that do not move, whose copies tie at the top of the next
 # level until a run dies out (estimate 0). Measured at 1e-6 (duration 60, burn-in 20,
 # N = 200, 200 runs, exact 9.96e-7): rho = 0.8 gave 7.5e-7 +- 4.6e-7 with 85 runs extinct
@@ -510,7 +510,7 @@ BF_AMPLITUDE, BF_R = amplitude_for(2e-2, BF_DURATION)
 def test_subset_simulation_agrees_with_a_brute_force_count(tmp_path: Path) -> None:
     """No burn-in (the window is (0, 40], from rest, transient included: both methods
     estimate the same event), a = 3.47 sigma_alpha, p ~ 0.02. Subset simulation with its
-    defaults (p0 = 0.1, correlation 0.8, score "energy"), N = 200, 400 runs (one level
+    defaults (p0 = 0.1, correlation 0.95, score "energy"), N = 200, 400 runs (one level
     and the final fraction: a run's CV is ~0.35, so the mean's relative SE is ~1.7 %
     and the skew of the mean of 400 runs is negligible); the same study without [rare],
     40 000 samples: capsized / n with its Wilson interval (relative half-width ~7 %).
@@ -522,8 +522,9 @@ def test_subset_simulation_agrees_with_a_brute_force_count(tmp_path: Path) -> No
     * The exact union probability of the oracle's model (ALOE, 100 jitters x 100 draws,
       SE ~0.7 %) agrees with the count within 4 combined SEs: the oracle of the Rice test
       measured against the binary where counting works.
-    Measured: subset 0.02017 [0.01948, 0.02085], count 0.02025 [0.01892, 0.02168] (seed
-    17), exact 0.01959 +- 0.00014.
+    Measured: subset 0.01937 [0.01874, 0.02000] (seed 13), count 0.01875 [0.01747, 0.02013]
+    (seed 17), exact 0.01825 +- 0.00013 (at rho = 0.95 the subset mean of seeds 13-16 is 3 %
+    above the exact value, docs/rare_events.md H.3).
     """
     ss = write_study(tmp_path / "subset.toml", amplitude=BF_AMPLITUDE, duration=BF_DURATION, burn_in=None,
                      samples=200, seed=13, rare={"runs": 400, "max_iterations": 50})

@@ -377,7 +377,7 @@ pub(super) fn check_rare(spec: &StudySpec, sim: &SimSettings) -> Result<(), Para
                 return Err(ParamError::range(
                     "rare.correlation",
                     rho,
-                    "a correlation in [0, 1) for the pCN moves z' = ρ z + √(1 − ρ²) ξ (0.8 by default; higher accepts more and moves less)",
+                    "a correlation in [0, 1) for the pCN moves z' = ρ z + √(1 − ρ²) ξ (0.95 by default; higher accepts more and moves less)",
                 ));
             }
         }

@@ -1086,7 +1086,7 @@ pub struct RareSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub p0: Option<f64>,
     /// Subset simulation: the correlation ρ of the preconditioned Crank–Nicolson moves
-    /// z' = ρ z + √(1 − ρ²) ξ (default 0.8; 0 ≤ ρ < 1).
+    /// z' = ρ z + √(1 − ρ²) ξ (default 0.95; 0 ≤ ρ < 1).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub correlation: Option<f64>,
     /// Independent runs per cell: exactly these without `relative_half_width`, else the
@@ -1113,7 +1113,13 @@ pub const DEFAULT_KILL: u64 = 10;
 /// Subset simulation's p0 when `rare.p0` is not given.
 pub const DEFAULT_P0: f64 = 0.1;
 /// Subset simulation's ρ when `rare.correlation` is not given.
-pub const DEFAULT_CORRELATION: f64 = 0.8;
+///
+/// For a limit state linear in the inputs, a move from a seed on the level b = r (in
+/// standard deviations) is accepted with probability Φ(−r √((1 − ρ)/(1 + ρ))): at
+/// ρ = 0.95 that is Φ(−0.16 r), 0.14–0.18 at the last levels of p = 10⁻⁶–10⁻⁹
+/// (r = 5.6–6.7), where 10-state chains still move; at 0.8, Φ(−r/3) = 0.01–0.03, and
+/// chains that do not move bias the estimate low (docs/rare_events.md §H.3).
+pub const DEFAULT_CORRELATION: f64 = 0.95;
 
 fn default_runs() -> u64 {
     20
