@@ -803,3 +803,170 @@ fn a_ships_report_gives_its_plant_units_in_seconds_and_degrees() {
         );
     }
 }
+
+/// A rare-event study (splitting) on two noise levels, stabilizer off: two cells whose
+/// capsize probabilities differ by orders of magnitude.
+const RARE_STUDY: &str = r#"
+seed = 4
+samples = 40
+[sim]
+dt = 0.05
+duration = 120.0
+[plant]
+beta = 0.1
+[wave]
+spectrum = "white_noise"
+s0 = [0.0004, 0.001]
+[actuator]
+mass = 15.0
+arm = 3.0
+eccentricity = 1.0
+omega_max = 50.0
+[exposure]
+burn_in = 20.0
+[rare]
+runs = 4
+block = 2
+kill = 4
+[[gains]]
+name = "off"
+k1 = 0.0
+k2 = 0.0
+law = "off"
+"#;
+
+/// A `[rare]` study's report draws every cell's probability on a logarithmic axis with its
+/// Student-t interval (summary.csv), and the level curve: one dot per level of every run at
+/// its product of conditional probabilities (levels.csv).
+#[test]
+fn rare_probabilities_and_the_level_curve_are_drawn_on_log_axes() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let out = sweep(dir.path(), RARE_STUDY);
+    let o = report(dir.path(), &["s", "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, rows) = read_csv(&out.join("summary.csv"));
+    let col = |k: &str| header.iter().position(|h| h == k).expect(k);
+    let num = |r: &Vec<String>, k: &str| -> f64 { r[col(k)].parse().expect(k) };
+    let text = std::fs::read_to_string(out.join("report.html")).expect("report");
+    // A rare-event study cannot have samples.csv: the report does not ask for it.
+    assert!(
+        !text.contains("sweep with --samples"),
+        "asks for samples.csv"
+    );
+    let doc = roxmltree::Document::parse_with_options(
+        &text,
+        roxmltree::ParsingOptions {
+            allow_dtd: true,
+            ..Default::default()
+        },
+    )
+    .expect("well-formed");
+    let figure = |id: &str| {
+        elements(&doc, "figure")
+            .into_iter()
+            .find(|f| f.attribute("id") == Some(id))
+            .unwrap_or_else(|| panic!("no figure {id}: {:?}", figure_ids(&doc)))
+    };
+    let attr = |n: roxmltree::Node<'_, '_>, a: &str| -> f64 {
+        n.attribute(a).and_then(|v| v.parse().ok()).expect(a)
+    };
+    let circles = |f: roxmltree::Node<'_, '_>| -> Vec<(f64, f64)> {
+        f.descendants()
+            .filter(|n| n.tag_name().name() == "circle")
+            .map(|n| (attr(n, "cx"), attr(n, "cy")))
+            .collect()
+    };
+    // The decade ticks present in a figure: y(1e0) and one decade in pixels.
+    let scale = |f: roxmltree::Node<'_, '_>| -> (f64, f64) {
+        let ticks: Vec<(i32, f64)> = (-12..=1)
+            .filter_map(|e| {
+                let label = format!("1e{e}");
+                f.descendants()
+                    .filter(|n| n.tag_name().name() == "text" && text_of(*n).trim() == label)
+                    .find_map(|n| n.attribute("y")?.parse().ok())
+                    .map(|y| (e, y))
+            })
+            .collect();
+        assert!(ticks.len() >= 2, "decade ticks: {ticks:?}");
+        let (e0, y0) = ticks[0];
+        let (e1, y1) = ticks[ticks.len() - 1];
+        let decade = (y0 - y1) / f64::from(e1 - e0);
+        (y0 + f64::from(e0) * decade, decade)
+    };
+
+    let p: Vec<f64> = rows.iter().map(|r| num(r, "capsize_probability")).collect();
+    assert!(
+        p.iter().all(|&v| v > 0.0) && p[1] / p[0] > 10.0,
+        "two cells decades apart: {p:?}"
+    );
+    let f = figure("rare-probability");
+    assert!(text_of(f).contains("adaptive multilevel splitting"));
+    let (y_one, decade) = scale(f);
+    let at = |v: f64| y_one - v.log10() * decade;
+    let dots = circles(f);
+    // One dot per cell and one in the legend.
+    assert_eq!(dots.len(), rows.len() + 1, "{dots:?}");
+    let bars: Vec<(f64, f64)> = f
+        .descendants()
+        .filter(|n| n.tag_name().name() == "polyline")
+        .filter_map(|n| {
+            let v: Vec<f64> = n
+                .attribute("points")?
+                .split([',', ' '])
+                .filter_map(|v| v.parse().ok())
+                .collect();
+            (v.len() == 4 && v[0] == v[2] && v[1] != v[3]).then(|| (v[1].min(v[3]), v[1].max(v[3])))
+        })
+        .collect();
+    for r in &rows {
+        let want = at(num(r, "capsize_probability"));
+        assert!(
+            dots.iter().any(|c| (c.1 - want).abs() <= 1.5),
+            "cell {}: no estimate at y {want} ({dots:?})",
+            r[col("cell")]
+        );
+        let low = num(r, "capsize_probability_low");
+        if low > 0.0 {
+            let (top, bottom) = (at(num(r, "capsize_probability_high")), at(low));
+            assert!(
+                bars.iter()
+                    .any(|b| (b.0 - top).abs() <= 1.5 && (b.1 - bottom).abs() <= 1.5),
+                "cell {}: no bar from {top} to {bottom} ({bars:?})",
+                r[col("cell")]
+            );
+        }
+    }
+
+    // The level curve: every level of levels.csv, at its run's running product.
+    let (lh, levels) = read_csv(&out.join("levels.csv"));
+    let lc = |k: &str| lh.iter().position(|h| h == k).expect(k);
+    let mut want = Vec::new();
+    let (mut key, mut product) = (None, 1.0);
+    for l in &levels {
+        let k = (l[lc("cell")].clone(), l[lc("run")].clone());
+        if key.as_ref() != Some(&k) {
+            key = Some(k);
+            product = 1.0;
+        }
+        product *= l[lc("survival")].parse::<f64>().expect("survival");
+        if !l[lc("level")].is_empty() && product > 0.0 {
+            want.push(product);
+        }
+    }
+    assert!(want.len() > 20, "{} levels", want.len());
+    let f = figure("level-curve");
+    let (y_one, decade) = scale(f);
+    let dots = circles(f);
+    assert_eq!(
+        dots.len(),
+        want.len() + rows.len(),
+        "a dot per level, one legend entry per cell"
+    );
+    let lowest = want.iter().copied().fold(1.0, f64::min);
+    assert!(lowest < 1e-2, "the runs climbed: {lowest}");
+    let at = |v: f64| y_one - v.log10() * decade;
+    assert!(
+        dots.iter().any(|c| (c.1 - at(lowest)).abs() <= 1.5),
+        "no dot at the lowest product {lowest}"
+    );
+}

@@ -89,6 +89,8 @@ pub struct SweepDir {
     pub samples: Option<PathBuf>,
     /// `trajectories.mcap`, when present.
     pub trajectories: Option<PathBuf>,
+    /// `levels.csv` of a rare-event study, when present.
+    pub levels: Option<PathBuf>,
     /// What is missing or unreadable; the report and stderr say so.
     pub notes: Vec<String>,
 }
@@ -167,7 +169,9 @@ pub fn read_dir(dir: &Path) -> anyhow::Result<SweepDir> {
     }
     let present = |name: &str| Some(dir.join(name)).filter(|p| p.is_file());
     let samples = present("samples.csv");
-    if samples.is_none() {
+    let levels = present("levels.csv");
+    // A rare-event study has no samples.csv to ask for (`--samples` is refused with it).
+    if samples.is_none() && levels.is_none() {
         notes.push(
             "no samples.csv (sweep with --samples for it): settling-time distributions are drawn from the cells' p90 instead of the samples".to_owned(),
         );
@@ -184,8 +188,54 @@ pub fn read_dir(dir: &Path) -> anyhow::Result<SweepDir> {
         run,
         samples,
         trajectories,
+        levels,
         notes,
     })
+}
+
+/// One row of a rare-event study's `levels.csv`.
+pub struct LevelRow {
+    /// The cell.
+    pub cell: u64,
+    /// The run.
+    pub run: u64,
+    /// Z_q, None when infinite (written empty).
+    pub level: Option<f64>,
+    /// The level's conditional probability 1 − K_q/N.
+    pub survival: f64,
+}
+
+/// Reads `levels.csv` in its order (by cell, run and level).
+pub fn read_levels(path: &Path) -> anyhow::Result<Vec<LevelRow>> {
+    let mut reader =
+        csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let header = reader
+        .headers()
+        .with_context(|| format!("cannot read the header of {}", path.display()))?
+        .clone();
+    let pos = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| anyhow!("{} has no `{name}` column", path.display()))
+    };
+    let (cell, run, level, survival) = (pos("cell")?, pos("run")?, pos("level")?, pos("survival")?);
+    let mut out = Vec::new();
+    for (i, record) in reader.records().enumerate() {
+        let record = record.with_context(|| format!("cannot read {}", path.display()))?;
+        let bad = || anyhow!("{} line {}: not a levels.csv row", path.display(), i + 2);
+        let field = |c: usize| record.get(c).ok_or_else(bad);
+        out.push(LevelRow {
+            cell: field(cell)?.parse().map_err(|_| bad())?,
+            run: field(run)?.parse().map_err(|_| bad())?,
+            level: match field(level)? {
+                "" => None,
+                v => Some(v.parse().map_err(|_| bad())?),
+            },
+            survival: field(survival)?.parse().map_err(|_| bad())?,
+        });
+    }
+    Ok(out)
 }
 
 /// Reads and checks `summary.csv`. `run_axes`: the axis keys `run.json` lists.

@@ -271,6 +271,8 @@ pub struct LogEstimates {
     pub y_title: String,
     /// The series, dodged sideways so that their bars do not hide each other.
     pub series: Vec<EstimateSeries>,
+    /// Scattered points (a level curve): no dodge, small dots.
+    pub scatter: bool,
 }
 
 /// What a figure draws.
@@ -710,7 +712,11 @@ fn draw_log_estimates<DB: DrawingBackend>(
         .axis_desc_style(font(13))
         .draw()?;
     let n = e.series.len();
-    let dodge = 0.012 * (x1 - x0);
+    let (dodge, dot) = if e.scatter {
+        (0.0, 2)
+    } else {
+        (0.012 * (x1 - x0), 4)
+    };
     for (i, s) in e.series.iter().enumerate() {
         let colour = category(s.colour);
         let bar = colour.stroke_width(2);
@@ -740,7 +746,7 @@ fn draw_log_estimates<DB: DrawingBackend>(
                     };
                     chart.draw_series(std::iter::once(Circle::new(
                         (x, v.clamp(y0, y1)),
-                        4,
+                        dot,
                         style,
                     )))?;
                 }

@@ -277,11 +277,17 @@ fn build(sweep: &SweepDir, sel: &Selection, worst: usize) -> Report {
         }
     };
 
+    // A rare-event study's summary has the estimate and its interval per cell, and no
+    // settling or saturation statistics: its figures are the two below.
+    let rare = s.header.iter().any(|h| h == "method");
     // The maps (or, with a single varying axis, curves) of the main and the extra metrics.
     let mut metrics = vec![
         ("capsize_probability", Palette::Risk),
         ("settling_time_p90", Palette::Viridis),
     ];
+    if rare {
+        metrics.clear();
+    }
     metrics.extend(
         OPTIONAL_METRICS
             .iter()
@@ -304,15 +310,20 @@ fn build(sweep: &SweepDir, sel: &Selection, worst: usize) -> Report {
         }
     }
 
+    figures.extend(rare_probability(s, sel, &gains, &mut notes));
+    figures.extend(level_curve(sweep, sel, &gains, &mut notes));
     figures.extend(rates(s, sel, &gains));
     figures.extend(samples_used(s, sel, &gains));
-    figures.push(settling(sweep, sel, &mut notes));
+    if !rare {
+        figures.push(settling(sweep, sel, &mut notes));
+    }
 
     // Saturation against F (or against the mapped x axis when F does not vary).
     let f_axis = s
         .axis("wave.amplitude")
         .filter(|a| s.axes[*a].values.len() > 1 && !sel.fixed.iter().any(|(b, _)| b == a))
-        .or(sel.x);
+        .or(sel.x)
+        .filter(|_| !rare);
     match (f_axis, s.column("saturated_fraction_mean")) {
         (Some(axis), Some(mean)) => {
             figures.push(saturation(s, sel, axis, mean));
@@ -547,6 +558,170 @@ fn rates(s: &Summary, sel: &Selection, gains: &[String]) -> Option<Figure> {
             x_title,
             y_title: units::title(prefix),
             series,
+            scatter: false,
+        }),
+    })
+}
+
+/// Rare-event studies (`[rare]`): every cell's capsize probability with the 95 %
+/// Student-t interval of its independent runs, against the x axis on a log scale.
+fn rare_probability(
+    s: &Summary,
+    sel: &Selection,
+    gains: &[String],
+    notes: &mut Vec<String>,
+) -> Option<Figure> {
+    let p = s.column("capsize_probability")?;
+    let low = s.column("capsize_probability_low")?;
+    let high = s.column("capsize_probability_high")?;
+    let method_col = s.header.iter().position(|h| h == "method")?;
+    let (x_title, groups) = cell_series(s, sel, gains);
+    let mut zero = 0usize;
+    let series = groups
+        .into_iter()
+        .map(|c| EstimateSeries {
+            name: c.name,
+            colour: c.colour,
+            points: c
+                .rows
+                .into_iter()
+                .filter_map(|(r, x)| {
+                    let v = p[r]?;
+                    if v <= 0.0 {
+                        zero += 1;
+                        return None;
+                    }
+                    Some(Estimate {
+                        x,
+                        value: Some(v),
+                        low: low[r]?,
+                        high: high[r]?,
+                        open: false,
+                    })
+                })
+                .collect(),
+        })
+        .collect();
+    if zero > 0 {
+        notes.push(format!(
+            "{zero} cell(s) have a capsize probability of 0 (every run died out before a capsize): they are not drawn on the logarithmic scale; more replicas (samples) per run reach them"
+        ));
+    }
+    let mut methods: Vec<&str> = s.rows.iter().map(|r| r[method_col].as_str()).collect();
+    methods.sort_unstable();
+    methods.dedup();
+    let method = methods
+        .iter()
+        .map(|m| match *m {
+            "splitting" => "adaptive multilevel splitting",
+            "subset" => "subset simulation",
+            other => other,
+        })
+        .collect::<Vec<_>>()
+        .join(" and ");
+    Some(Figure {
+        id: "rare-probability".to_owned(),
+        title: "How often the ship capsizes: capsize probability with its 95 % interval".to_owned(),
+        subtitle: capitalized(&sel.describe(s, &[])),
+        caption: format!(
+            "Each cell's probability of a capsize within the window, estimated by {method} ([rare]), on a logarithmic scale: the dot is the mean of the cell's independent runs, the bar the 95 % Student-t interval of their spread (summary.csv's capsize_probability_low and _high). One series per gain set and per value of the other varying axes; cells are not averaged."
+        ),
+        plot: Plot::LogEstimates(LogEstimates {
+            x_title,
+            y_title: "P(capsize in the window)".to_owned(),
+            series,
+            scatter: false,
+        }),
+    })
+}
+
+/// The most cells the level curve draws.
+const LEVEL_CURVE_CELLS: usize = 8;
+
+/// Rare-event studies: each run's levels Z_q against the product of its conditional
+/// probabilities up to them, its estimate of P(score > Z_q), per cell (`levels.csv`).
+fn level_curve(
+    sweep: &SweepDir,
+    sel: &Selection,
+    gains: &[String],
+    notes: &mut Vec<String>,
+) -> Option<Figure> {
+    let path = sweep.levels.as_ref()?;
+    let s = &sweep.summary;
+    let levels = match data::read_levels(path) {
+        Ok(l) => l,
+        Err(e) => {
+            notes.push(format!("{e:#}: no level curve"));
+            return None;
+        }
+    };
+    let cell_col = s.cell_column();
+    let kept: Vec<usize> = (0..s.len()).filter(|&r| sel.keeps_row(s, r)).collect();
+    if kept.len() > LEVEL_CURVE_CELLS {
+        notes.push(format!(
+            "the level curve shows the first {LEVEL_CURVE_CELLS} of the {} selected cells; --fix KEY=VALUE selects others",
+            kept.len()
+        ));
+    }
+    let varying: Vec<usize> = (0..s.axes.len())
+        .filter(|&a| s.axes[a].values.len() > 1)
+        .collect();
+    let series: Vec<EstimateSeries> = kept
+        .into_iter()
+        .take(LEVEL_CURVE_CELLS)
+        .enumerate()
+        .filter_map(|(colour, r)| {
+            let cell: u64 = s.rows[r][cell_col].parse().ok()?;
+            let mut name = format!("cell {cell}: {}", gains[s.gain_of_row[r]]);
+            for &a in &varying {
+                let v = s.axes[a].values[s.axis_index[a][r]];
+                name.push_str(&format!(
+                    ", {} = {}",
+                    units::label(&s.axes[a].key),
+                    html::sig4(v)
+                ));
+            }
+            let mut points = Vec::new();
+            let mut run = None;
+            let mut product = 1.0;
+            for l in levels.iter().filter(|l| l.cell == cell) {
+                if run != Some(l.run) {
+                    run = Some(l.run);
+                    product = 1.0;
+                }
+                product *= l.survival;
+                if let Some(z) = l.level
+                    && product > 0.0
+                {
+                    points.push(Estimate {
+                        x: z,
+                        value: Some(product),
+                        low: product,
+                        high: product,
+                        open: false,
+                    });
+                }
+            }
+            Some(EstimateSeries {
+                name,
+                colour,
+                points,
+            })
+        })
+        .collect();
+    if series.iter().all(|c| c.points.is_empty()) {
+        return None;
+    }
+    Some(Figure {
+        id: "level-curve".to_owned(),
+        title: "The level curve: how the runs climbed toward the capsize".to_owned(),
+        subtitle: capitalized(&sel.describe(s, &[])),
+        caption: "Each dot is one level Z_q of one run (levels.csv): across, the level of the reaction coordinate (1 at the capsize threshold); up, on a logarithmic scale, the product of the run's conditional probabilities up to it, the run's estimate of P(score > Z_q). A cell's runs trace the exceedance curve of its score; where they fan out the estimate is uncertain, and a curve that flattens means levels that barely rise (ties or chains that do not move). The capsize probability of the figure above is where each curve would meet the capsize.".to_owned(),
+        plot: Plot::LogEstimates(LogEstimates {
+            x_title: "level Z_q of the reaction coordinate".to_owned(),
+            y_title: "P(score > Z_q), per run".to_owned(),
+            series,
+            scatter: true,
         }),
     })
 }
@@ -591,6 +766,7 @@ fn samples_used(s: &Summary, sel: &Selection, gains: &[String]) -> Option<Figure
             x_title,
             y_title: "samples used n".to_owned(),
             series,
+            scatter: false,
         }),
     })
 }
