@@ -452,6 +452,12 @@ def test_subset_simulation_matches_the_rice_oracle_at_one_in_a_hundred_million(
           f"acceptance by level: {np.round(acceptance.to_numpy(), 3).tolist()}\n"
           f"log10 run estimates: {np.round(np.log10(est), 2).tolist()}")
     assert low <= o["high"] and o["low"] <= high, (low, high, o)
+    # The chains still move at each run's last level: for a seed on the level the linear
+    # limit state accepts Phi(-0.16 r) = 0.15 at r = 6.36 (rho = 0.95), seeds above it
+    # more; each run's last acceptance is a fraction of ~900 moves (SE ~0.015), so their
+    # mean over 60 runs lies above 0.1 unless the chains stall.
+    last = levels.sort_values(["run", "iteration"]).groupby("run")["acceptance"].last()
+    assert len(last) == RARE["runs"] and last.mean() > 0.1, last.describe()
 
 
 def test_the_replayed_path_is_the_oracles_linear_map(rice_run: tuple[Path, Path, float]) -> None:
