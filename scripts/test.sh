@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs every test of rollstab: Rust unit, integration and doc tests, then the Python
-# tests (pytest) against the release build of rollcli and the rollpy wheel. Python
+# tests (pytest) against the rollcli binary those tests built and the rollpy wheel. Python
 # packages, and rollpy itself, go into .venv.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,7 +19,6 @@ pip_install "maturin>=1.9.4,<2" "numpy>=1.23" mypy "dask[distributed]>=2024.1"
 # rollpy has no Rust tests (it is tested through pytest below), so the workspace's
 # `cargo test` needs no libpython.
 cargo test --workspace --locked
-cargo build --release --locked -p rollcli
 
 # Build the abi3 wheel of rollpy and install it, replacing any earlier (or editable)
 # install. The same command installs it by hand (see crates/rollpy/README.md).
@@ -36,4 +35,7 @@ repo="$PWD"
 
 # -rs lists every skipped test with its reason (tests/python/conftest.py fails a skip
 # under CI unless the test says why it cannot run there).
-ROLLCLI="$PWD/target/release/rollcli" .venv/bin/python -m pytest -q -rs tests/python
+# The rollcli binary is the one `cargo test` built (the dev profile, optimised, with
+# debug assertions): no second build of the CLI in release, and the Python tests that
+# compare rollpy's bits with rollcli's compare two builds with different profiles.
+ROLLCLI="$PWD/target/debug/rollcli" .venv/bin/python -m pytest -q -rs tests/python
