@@ -16,15 +16,31 @@ pip_install -r tests/python/requirements.txt
 # type stubs, Dask runs rollpy.distributed's tests.
 pip_install "maturin>=1.9.4,<2" "numpy>=1.23" mypy "dask[distributed]>=2024.1"
 
+# The rollpy wheel (release, abi3) builds beside the Rust tests, in a target directory of
+# its own (cargo builds in one directory at a time): its long single-crate phases use the
+# core the tests leave idle. The same maturin command installs rollpy by hand (see
+# crates/rollpy/README.md). Job control gives the build its own process group, so that a
+# failing test stops it too.
+rm -rf target/rollpy-wheel
+wheel_log="$(mktemp)"
+set -m
+.venv/bin/maturin build --release --locked --quiet -m crates/rollpy/Cargo.toml \
+  --interpreter .venv/bin/python -o target/rollpy-wheel --target-dir target/wheel \
+  >"$wheel_log" 2>&1 &
+wheel_pid=$!
+set +m
+trap 'kill -- -"$wheel_pid" 2>/dev/null || true; rm -f "$wheel_log"' EXIT
+
 # rollpy has no Rust tests (it is tested through pytest below), so the workspace's
 # `cargo test` needs no libpython.
 cargo test --workspace --locked
 
-# Build the abi3 wheel of rollpy and install it, replacing any earlier (or editable)
-# install. The same command installs it by hand (see crates/rollpy/README.md).
-rm -rf target/rollpy-wheel
-.venv/bin/maturin build --release --locked --quiet -m crates/rollpy/Cargo.toml \
-  --interpreter .venv/bin/python -o target/rollpy-wheel
+if ! wait "$wheel_pid"; then
+  cat "$wheel_log" >&2
+  echo "test.sh: the rollpy wheel did not build" >&2
+  exit 1
+fi
+cat "$wheel_log"
 pip_install --force-reinstall --no-deps target/rollpy-wheel/rollpy-*.whl
 # The stubs against the installed module, run from outside the source tree so that
 # crates/rollpy/python/rollpy cannot shadow it.
@@ -34,8 +50,9 @@ repo="$PWD"
   --allowlist "$repo/crates/rollpy/stubtest-allowlist.txt")
 
 # -rs lists every skipped test with its reason (tests/python/conftest.py fails a skip
-# under CI unless the test says why it cannot run there).
-# The rollcli binary is the one `cargo test` built (the dev profile, optimised, with
-# debug assertions): no second build of the CLI in release, and the Python tests that
-# compare rollpy's bits with rollcli's compare two builds with different profiles.
-ROLLCLI="$PWD/target/debug/rollcli" .venv/bin/python -m pytest -q -rs tests/python
+# under CI unless the test says why it cannot run there); --durations=10 names the
+# slowest tests, which decide how long CI takes. The rollcli binary is the one
+# `cargo test` built (the dev profile, optimised, with debug assertions): no second build
+# of the CLI in release, and the Python tests that compare rollpy's bits with rollcli's
+# compare two builds with different profiles.
+ROLLCLI="$PWD/target/debug/rollcli" .venv/bin/python -m pytest -q -rs --durations=10 tests/python
