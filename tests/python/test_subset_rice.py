@@ -124,8 +124,9 @@ def write_study(path: Path, *, amplitude: float, duration: float, burn_in: float
     return path
 
 
-def sweep(study: Path, out: Path, threads: int = 1) -> float:
-    """Runs `rollcli sweep`; returns its wall time in seconds."""
+def sweep(study: Path, out: Path, threads: int = 2) -> float:
+    """Runs `rollcli sweep` (on 2 threads unless told: the bits do not depend on it, as
+    test_results_do_not_depend_on_the_thread_count checks); returns its wall time in seconds."""
     start = time.perf_counter()
     subprocess.run([str(find_rollcli()), "sweep", str(study), "-o", str(out), "--force", "--quiet",
                     "--threads", str(threads)], check=True)
