@@ -17,8 +17,9 @@ pip_install -r tests/python/requirements.txt
 pip_install "maturin>=1.9.4,<2" "numpy>=1.23" mypy "dask[distributed]>=2024.1"
 
 # The rollpy wheel (release, abi3) builds beside the Rust tests, in a target directory of
-# its own (cargo builds in one directory at a time): its long single-crate phases use the
-# core the tests leave idle. The same maturin command installs rollpy by hand (see
+# its own (cargo builds in one directory at a time). On 2 cores both builds are CPU-bound,
+# so this saves little: it only fills the core that the wheel's single-crate phases
+# leave idle. The same maturin command installs rollpy by hand (see
 # crates/rollpy/README.md). Job control gives the build its own process group, so that a
 # failing test stops it too.
 rm -rf target/rollpy-wheel
