@@ -84,6 +84,7 @@ pub mod splitting;
 mod study;
 pub mod subset;
 mod sweep;
+mod trig;
 
 pub use dist::{Distribution, U_MAX, U_MIN, normal_cdf, normal_quantile};
 pub use error::ParamError;

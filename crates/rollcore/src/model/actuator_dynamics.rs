@@ -197,8 +197,7 @@ impl<L: Lane> RotorLanes<L> {
         let arm = r.arm0 + r.arm_rate * sl;
         if self.mechanism {
             let theta = self.theta + r.omega0 * sl + r.omega_rate * L::splat(0.5 * s * s);
-            let s1 = L::from_fn(|i| libm::sin(theta.extract(i)));
-            let c1 = L::from_fn(|i| libm::cos(theta.extract(i)));
+            let (s1, c1) = crate::trig::sin_cos(theta);
             self.k_t * arm * mechanism_factor(s1, c1, self.cos_d, self.sin_d, omega, r.omega_rate)
         } else {
             self.k_t * arm * (omega * omega)
