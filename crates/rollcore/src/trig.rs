@@ -13,6 +13,9 @@
 //! the last subtraction for |n| < 2²⁰; angles beyond [`REDUCED_LIMIT`] (or NaN) go to libm
 //! lane by lane, which also depends on that lane's angle alone.
 
+// fdlibm's constants as published (21 digits); the compiler rounds each to its f64.
+#![allow(clippy::excessive_precision)]
+
 use crate::lane::{Lane, Mask};
 
 /// 1.5 · 2⁵²: for |y| < 2⁵¹, `(y + ROUND) − ROUND` is y rounded to the nearest integer
@@ -50,13 +53,6 @@ fn round<L: Lane>(y: L) -> L {
     (y + magic) - magic
 }
 
-/// Lane-wise equality, from the trait's ordered comparisons.
-#[inline(always)]
-fn equal<L: Lane>(x: L, v: f64) -> L::Mask {
-    let v = L::splat(v);
-    x.simd_ge(v) & x.simd_le(v)
-}
-
 /// (sin x, cos x) of every lane, within about one unit in the last place of libm's and
 /// bit-identical on every lane type.
 #[inline(always)]
@@ -78,16 +74,20 @@ pub(crate) fn sin_cos<L: Lane>(x: L) -> (L, L) {
     let w = one - hz;
     let cos_r = w + (((one - w) - hz) + z * q);
 
-    // The quadrant n mod 4, from n − 4 round(n/4) in {−2, …, 2}.
-    let m = n - L::splat(4.0) * round(n * L::splat(0.25));
-    let q1 = equal(m, 1.0);
-    let q2 = equal(m, 2.0) | equal(m, -2.0);
-    let q3 = equal(m, -1.0);
-    let odd = q1 | q3;
-    let s = cos_r.select(odd, sin_r);
-    let c = sin_r.select(odd, cos_r);
-    let mut sin = (-s).select(q2 | q3, s);
-    let mut cos = (-c).select(q1 | q2, c);
+    // The quadrant t = n mod 4 in {0, 1, 2, 3} by exact arithmetic on small integers, no
+    // masks: floor(n/4) = round(n/4 − 3/8), as n/4 − 3/8 lies within 3/8 of floor(n/4).
+    let t = n - L::splat(4.0) * round(n * L::splat(0.25) - L::splat(0.375));
+    // hs = floor(t/2): sin is negative in quadrants 2 and 3; odd = t mod 2 swaps sin and
+    // cos; hc = 1 in quadrants 1 and 2, where cos is negative.
+    let hs = round(t * L::splat(0.5) - L::splat(0.25));
+    let odd = t - L::splat(2.0) * hs;
+    let hc = L::splat(1.5) - (t - L::splat(1.5)).simd_abs();
+    let even = one - odd;
+    // Products with 0 or 1, sums with a zero and products with ±1 are exact (a zero result
+    // may lose its sign).
+    let two = L::splat(2.0);
+    let mut sin = (sin_r * even + cos_r * odd) * (one - two * hs);
+    let mut cos = (cos_r * even + sin_r * odd) * (one - two * hc);
 
     let reduced = x.simd_abs().simd_le(L::splat(REDUCED_LIMIT));
     if (!reduced).any() {
@@ -143,11 +143,11 @@ mod tests {
             1e-300,
             1e-8,
             0.785,
-            0.7853981633974483,
-            1.5707963267948966,
-            3.141592653589793,
-            4.71238898038469,
-            6.283185307179586,
+            std::f64::consts::FRAC_PI_4,
+            std::f64::consts::FRAC_PI_2,
+            std::f64::consts::PI,
+            3.0 * std::f64::consts::FRAC_PI_2,
+            std::f64::consts::TAU,
             1e5 + 0.3,
             9.99e5,
         ] {
@@ -194,7 +194,7 @@ mod tests {
             let (s, c) = sin_cos(x);
             assert_eq!(s8.extract(i).to_bits(), s.to_bits(), "sin {x}");
             assert_eq!(c8.extract(i).to_bits(), c.to_bits(), "cos {x}");
-            if !(x.abs() <= REDUCED_LIMIT) {
+            if x.is_nan() || x.abs() > REDUCED_LIMIT {
                 assert_eq!(s.to_bits(), libm::sin(x).to_bits());
                 assert_eq!(c.to_bits(), libm::cos(x).to_bits());
             }
