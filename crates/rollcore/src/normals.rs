@@ -2,9 +2,10 @@
 //! eight lanes at once, and the normal quantile of Wichura's Algorithm AS 241 (PPND16,
 //! Applied Statistics 37, 1988), accurate to about 1 part in 10¹⁶.
 //!
-//! White noise takes two normals per step and a Markov sea up to eight, so their cost
-//! decides these seas' speed. The counter-based streams are those of [`Stream`] (the
-//! long layout, [`Stream::block_pair`]), computed here with plain integer loops over
+//! White noise takes two normals per step, a Markov sea up to eight and a digital
+//! controller's measurement noise two per control period, so their cost decides these
+//! options' speed. The counter-based streams are those of [`Stream`] (the long layout,
+//! [`Stream::block_pair`], or the short one, [`Stream::uniform_pair`]), computed here with plain integer loops over
 //! eight lanes that the compiler vectorizes with the kernel's instruction set; the
 //! quantile's central rational function (|p − ½| ≤ 0.425, 85 % of the draws) runs on
 //! every lane at once and only the lanes in the tails take the logarithm, one by one.
@@ -186,19 +187,39 @@ fn normals8(lo: [u32; 8], hi: [u32; 8]) -> [f64; 8] {
 /// lane's stream (seed, cell, sample, purpose) gives two standard normals.
 pub(crate) struct NormalLanes {
     cell: Vec<u32>,
+    /// The short layout's cell bits above 32, in place in the counter's second word (0 in
+    /// the long layout, whose cells are below 2^32).
+    cell_high: Vec<u32>,
     sample: Vec<u32>,
     key: Vec<[u32; 2]>,
     /// Each lane's branch of its stream, in place in the counter's second word.
     branch: Vec<u32>,
     purpose: u32,
+    long: bool,
 }
 
 impl NormalLanes {
     /// The streams of `keys` (one per lane) for `purpose` (a long-layout one).
     pub(crate) fn new(keys: &[SampleKey], purpose: Purpose) -> Self {
-        debug_assert!(purpose.is_long());
+        debug_assert!(purpose.is_long() && keys.iter().all(|k| k.cell < 1 << 32));
+        Self::with_layout(keys, purpose, true)
+    }
+
+    /// The streams of `keys` for `purpose` (a short-layout one): block k < 2^24 gives the
+    /// normals of [`crate::Stream::uniform_pair`]`(k)`, whose counter is the long layout's
+    /// with the cell's high bits where the long layout puts the block's.
+    pub(crate) fn short(keys: &[SampleKey], purpose: Purpose) -> Self {
+        debug_assert!(!purpose.is_long());
+        Self::with_layout(keys, purpose, false)
+    }
+
+    fn with_layout(keys: &[SampleKey], purpose: Purpose, long: bool) -> Self {
         Self {
             cell: keys.iter().map(|k| k.cell as u32).collect(),
+            cell_high: keys
+                .iter()
+                .map(|k| if long { 0 } else { (k.cell >> 32) as u32 })
+                .collect(),
             sample: keys.iter().map(|k| k.sample).collect(),
             key: keys
                 .iter()
@@ -206,6 +227,7 @@ impl NormalLanes {
                 .collect(),
             branch: vec![0; keys.len()],
             purpose: (purpose as u32) << 24,
+            long,
         }
     }
 
@@ -217,9 +239,11 @@ impl NormalLanes {
     }
 
     /// The two normals of block `block` in every lane: Φ⁻¹ of the block's two uniforms
-    /// (the same as [`normal_quantile_as241`] of [`crate::Stream::block_pair`]).
+    /// (the same as [`normal_quantile_as241`] of [`crate::Stream::block_pair`], or of
+    /// [`crate::Stream::uniform_pair`] in the short layout).
     #[inline(always)]
     pub(crate) fn pair<L: Lane>(&self, block: u64) -> (L, L) {
+        debug_assert!(self.long || block < 1 << 24);
         let mut z1 = L::splat(0.0);
         let mut z2 = z1;
         let hi_block = (block >> 24) as u32;
@@ -235,7 +259,7 @@ impl NormalLanes {
             for i in 0..8 {
                 let lane = (base + i).min(last);
                 c0[i] = self.cell[lane];
-                c1[i] = hi_block | self.branch[lane];
+                c1[i] = hi_block | self.cell_high[lane] | self.branch[lane];
                 c2[i] = self.sample[lane];
                 k0[i] = self.key[lane][0];
                 k1[i] = self.key[lane][1];
@@ -328,6 +352,37 @@ mod tests {
             let eight = NormalLanes::new(&keys[8..], Purpose::SeaNoise);
             let (e, _): (F64s<8>, F64s<8>) = eight.pair(block);
             assert_eq!(e.extract(3), a.extract(11));
+        }
+    }
+
+    #[test]
+    fn the_short_layout_gives_each_streams_uniform_pairs_through_as241() {
+        // Cells on both sides of 2^32 (the short layout keeps the high bits), lanes 1, 8
+        // and 16 wide, blocks up to the layout's 2^24, and a branch.
+        let keys: Vec<SampleKey> = (0..16)
+            .map(|i| SampleKey {
+                seed: 0xdead_beef_0042,
+                cell: if i % 3 == 0 { (1 << 32) + 5 + i } else { i / 4 },
+                sample: 11 * i as u32,
+            })
+            .collect();
+        let mut lanes = NormalLanes::short(&keys, Purpose::Noise);
+        lanes.set_branch(6, 12_345);
+        for block in [0u32, 1, 999, (1 << 24) - 1] {
+            let (a, b): (F64s<16>, F64s<16>) = lanes.pair(u64::from(block));
+            for (i, k) in keys.iter().enumerate() {
+                let s = Stream::new(k.seed, k.cell, k.sample, Purpose::Noise);
+                let s = if i == 6 { s.branch(12_345) } else { s };
+                let (u1, u2) = s.uniform_pair(block);
+                assert_eq!(a.extract(i), normal_quantile_as241(u1), "lane {i}");
+                assert_eq!(b.extract(i), normal_quantile_as241(u2), "lane {i}");
+            }
+            let (s, _): (f64, f64) =
+                NormalLanes::short(&keys[3..4], Purpose::Noise).pair(u64::from(block));
+            assert_eq!(s, a.extract(3));
+            let (e, _): (F64s<8>, F64s<8>) =
+                NormalLanes::short(&keys[8..], Purpose::Noise).pair(u64::from(block));
+            assert_eq!(e.extract(1), a.extract(9));
         }
     }
 

@@ -230,10 +230,7 @@ fn run_closed_loop<'a, L: Lane, O: Observer<L>, M: RollModel<'a, L>>(
         NoiseLanes::new(
             pack(p, |s| s.extras.measurement.noise_alpha),
             pack(p, |s| s.extras.measurement.noise_rate),
-            padded
-                .iter()
-                .map(|s| s.extras.key.stream(Purpose::Noise))
-                .collect(),
+            &padded.iter().map(|s| s.extras.key).collect::<Vec<_>>(),
         )
     });
     let delay_line = DelayLine::new(

@@ -9,9 +9,10 @@ use serde::{Deserialize, Serialize};
 use crate::error::{ParamError, check_above, check_finite};
 use std::collections::VecDeque;
 
-use crate::dist::normal_quantile;
 use crate::lane::{Lane, Mask};
-use crate::rng::Stream;
+use crate::normals::NormalLanes;
+use crate::rng::Purpose;
+use crate::sample::SampleKey;
 
 /// Feedback gains of eq. (15).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -232,44 +233,40 @@ impl<L: Lane> LawLanes<L> {
 }
 
 /// A digital controller's measurement noise on lanes: one Gaussian draw per measured
-/// quantity and sample period, from each sample's own stream.
+/// quantity and sample period, from each sample's own stream ([`Purpose::Noise`]).
 pub(crate) struct NoiseLanes<L: Lane> {
     alpha: L,
     rate: L,
     on_alpha: L::Mask,
     on_rate: L::Mask,
-    streams: Vec<Stream>,
+    normals: NormalLanes,
 }
 
 impl<L: Lane> NoiseLanes<L> {
     /// Noise of standard deviations `alpha` and `rate` (0 in a lane: none), drawn from
-    /// the lanes' `streams`.
-    pub(crate) fn new(alpha: L, rate: L, streams: Vec<Stream>) -> Self {
+    /// the streams of the lanes' `keys`.
+    pub(crate) fn new(alpha: L, rate: L, keys: &[SampleKey]) -> Self {
         let zero = L::splat(0.0);
         Self {
             alpha,
             rate,
             on_alpha: alpha.simd_gt(zero),
             on_rate: rate.simd_gt(zero),
-            streams,
+            normals: NormalLanes::short(keys, Purpose::Noise),
         }
     }
 
     /// Draws lane `lane`'s noise from now on from branch `branch` of its stream.
     pub(crate) fn set_branch(&mut self, lane: usize, branch: u32) {
-        self.streams[lane] = self.streams[lane].branch(branch);
+        self.normals.set_branch(lane, branch);
     }
 
-    /// The state as measured at the `k`-th sample period (k < 2^24): one Philox block
-    /// per lane gives both draws.
+    /// The state as measured at the `k`-th sample period (k < 2^24): block k of each
+    /// lane's stream gives both draws, Φ⁻¹ (AS 241) of [`crate::Stream::uniform_pair`]`(k)`,
+    /// Philox and the quantile's central branch computed for eight lanes at once.
     #[inline(always)]
     pub(crate) fn measure(&self, k: u32, alpha: L, rate: L) -> (L, L) {
-        let mut zr = L::splat(0.0);
-        let za = L::from_fn(|i| {
-            let (ua, ur) = self.streams[i].uniform_pair(k);
-            zr.replace(i, normal_quantile(ur));
-            normal_quantile(ua)
-        });
+        let (za, zr): (L, L) = self.normals.pair(u64::from(k));
         (
             (alpha + self.alpha * za).select(self.on_alpha, alpha),
             (rate + self.rate * zr).select(self.on_rate, rate),
