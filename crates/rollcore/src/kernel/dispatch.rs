@@ -2,8 +2,9 @@
 //! time.
 //!
 //! [`Isa::detect`] picks the widest instruction set the CPU has; every choice gives the
-//! same bits (the kernels use no fused multiply-add and no per-lane libm), so results do
-//! not depend on the machine. A portable binary needs no `-C target-cpu`.
+//! same bits (the kernels use no fused multiply-add, and what they compute lane by lane
+//! depends on that lane's value alone), so results do not depend on the machine. A
+//! portable binary needs no `-C target-cpu`.
 
 use serde::{Deserialize, Serialize};
 
