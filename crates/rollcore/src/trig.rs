@@ -1,10 +1,11 @@
 //! Lane-wise sine and cosine for the hot loop: the same bits on every lane type.
 //!
-//! The mechanism model (eq. 18 with each pair's rotor angle, [`crate::model::actuator_dynamics`])
-//! needs sin θ and cos θ of every lane at every RK4 stage. Calling libm lane by lane keeps
-//! the loop scalar; [`sin_cos`] is written with the [`Lane`] operations only (IEEE add,
-//! sub, mul, compare, select, and no fused multiply-add), so LLVM vectorizes it and every
-//! lane type, hence every instruction set, gives the same bits for the same angle.
+//! The mechanism model (eq. 18 with each pair's rotor angle,
+//! [`crate::model::actuator_dynamics`]) needs sin θ and cos θ of every lane at every RK4
+//! stage. Calling libm lane by lane keeps the loop scalar; [`sin_cos`] is written with the
+//! [`Lane`] operations only (IEEE add, sub, mul and abs, no masks in the common path and
+//! no fused multiply-add), so LLVM vectorizes it and every lane type, hence every
+//! instruction set, gives the same bits for the same angle.
 //!
 //! The method is fdlibm's (Sun, 1993), as in libm: the angle is reduced to
 //! r = x − n π/2, |r| ≤ π/4, by Cody and Waite's three-part π/2 (`__ieee754_rem_pio2`'s
