@@ -6,10 +6,11 @@
 //! controller's measurement noise two per control period, so their cost decides these
 //! options' speed. The counter-based streams are those of [`Stream`] (the long layout,
 //! [`Stream::block_pair`], or the short one, [`Stream::uniform_pair`]), computed here
-//! with plain integer loops over eight lanes that the compiler vectorizes with the
-//! kernel's instruction set; the
-//! quantile's central rational function (|p − ½| ≤ 0.425, 85 % of the draws) runs on
-//! every lane at once and only the lanes in the tails take the logarithm, one by one.
+//! with plain integer loops over eight lanes that the compiler may vectorize with the
+//! kernel's instruction set (it does on some AVX-512 paths; on AVX2 it leaves the
+//! 32 × 32 → 64-bit multiplies scalar); the quantile's central rational function
+//! (|p − ½| ≤ 0.425, 85 % of the draws) runs on every lane at once and only the lanes in
+//! the tails take the logarithm, one by one.
 //! Every lane's numbers are those of the scalar [`normal_quantile_as241`] of its own
 //! stream's uniforms, so they depend on neither the lane width nor the batch.
 //!
