@@ -35,6 +35,7 @@ count() {
 base="$(count --set sim.duration=0.002)"
 echo "rollcli: $bin; --isa $isa; $samples samples × $steps steps; start-up $base instructions"
 printf '| option | instructions per sample-step |\n|---|---|\n'
+# The options of `detailed` in benches/throughput.rs, as --set overrides: keep them in step.
 while IFS='|' read -r name sets; do
   # shellcheck disable=SC2086
   total="$(count --set sim.duration=5.0 $sets)"

@@ -54,8 +54,8 @@ fn round<L: Lane>(y: L) -> L {
     (y + magic) - magic
 }
 
-/// (sin x, cos x) of every lane, within about one unit in the last place of libm's and
-/// bit-identical on every lane type.
+/// (sin x, cos x) of every lane, within two units in the last place of 1 of libm's (the
+/// tests' bound) and bit-identical on every lane type.
 #[inline(always)]
 pub(crate) fn sin_cos<L: Lane>(x: L) -> (L, L) {
     // r = x − n π/2 with n the nearest integer to 2x/π.

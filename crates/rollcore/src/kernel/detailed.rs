@@ -122,6 +122,7 @@ impl<L: Lane> Excitation<L> {
     fn new(
         sim: &SimSettings,
         padded: &[SampleParams],
+        keys: &[SampleKey],
         dt: f64,
         given: Option<&[Vec<RegularWave>]>,
     ) -> Self {
@@ -132,7 +133,6 @@ impl<L: Lane> Excitation<L> {
         if !sim.model.sea.is_irregular() {
             return Excitation::Regular(WaveLanes::new(&waves, dt));
         }
-        let keys: Vec<SampleKey> = padded.iter().map(|s| s.extras.key).collect();
         if sim.model.sea_model == SeaModel::Markov {
             let gammas: Vec<f64> = padded
                 .iter()
@@ -145,7 +145,7 @@ impl<L: Lane> Excitation<L> {
                 sim.model.filter_order,
                 &gammas,
                 &waves,
-                &keys,
+                keys,
                 dt,
             ));
         }
@@ -210,6 +210,8 @@ fn run_closed_loop<'a, L: Lane, O: Observer<L>, M: RollModel<'a, L>>(
         .map(|s| if force_off { Law::Off } else { s.extras.law })
         .collect();
     let all_off = laws.iter().all(|&l| l == Law::Off);
+    // The lanes' stream keys: the sea's, the kicks' and the measurement noise's draws.
+    let keys: Vec<SampleKey> = padded.iter().map(|s| s.extras.key).collect();
 
     // The controller's estimate of the wave, for the feed-forward of (15). In an
     // irregular sea the feed-forward is the true moment (an oracle); with exact knowledge
@@ -230,7 +232,7 @@ fn run_closed_loop<'a, L: Lane, O: Observer<L>, M: RollModel<'a, L>>(
         NoiseLanes::new(
             pack(p, |s| s.extras.measurement.noise_alpha),
             pack(p, |s| s.extras.measurement.noise_rate),
-            &padded.iter().map(|s| s.extras.key).collect::<Vec<_>>(),
+            &keys,
         )
     });
     let delay_line = DelayLine::new(
@@ -258,12 +260,12 @@ fn run_closed_loop<'a, L: Lane, O: Observer<L>, M: RollModel<'a, L>>(
     let u_max = batch.u_max;
     let h = L::splat(dt);
     let hold = sim.control.hold_steps(dt).unwrap_or(1);
-    let mut wave = Excitation::new(sim, padded, dt, paths.as_deref().and_then(|b| b.records()));
+    let records = paths.as_deref().and_then(|b| b.records());
+    let mut wave = Excitation::new(sim, padded, &keys, dt, records);
     let mut est = WaveLanes::new(&estimates, dt);
     // White noise: the kicks of the kick–RK4–kick splitting, from each sample's stream.
     let mut kicks = (sim.model.sea == WaveKind::WhiteNoise).then(|| {
         let s0: Vec<f64> = padded.iter().map(|s| s.extras.s0).collect();
-        let keys: Vec<SampleKey> = padded.iter().map(|s| s.extras.key).collect();
         KickLanes::<L>::new(&s0, &keys, dt)
     });
     // Exposure mode: the up-crossings of the study's roll levels.
