@@ -24,16 +24,9 @@ threads="${1:-2}"
 repeats="${2:-3}"
 
 # ROLLCLI names a binary to use instead of building the release one.
-if [ -n "${ROLLCLI:-}" ]; then
-  bin="$ROLLCLI"
-else
-  nice -n 10 cargo build --release --locked -p rollcli --quiet
-  bin="$PWD/target/release/rollcli"
-fi
-work="$(mktemp -d)"
-trap 'rm -rf "$work"' EXIT
-
-echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg); $(nproc) cores; threads = $threads"
+# shellcheck source=scripts/bench_lib.sh
+source scripts/bench_lib.sh
+print_load before "$(nproc) cores; threads = $threads"
 
 # Best wall time in seconds of `rollcli sweep $1 -o $2` over the repeats.
 best_time() {
@@ -174,4 +167,4 @@ EOF
   done
 done
 echo
-echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
+print_load after

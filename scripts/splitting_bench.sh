@@ -14,15 +14,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 threads="${1:-2}"
-if [ -n "${ROLLCLI:-}" ]; then
-  bin="$ROLLCLI"
-else
-  nice -n 10 cargo build --release --locked -p rollcli --quiet
-  bin="$PWD/target/release/rollcli"
-fi
-work="$(mktemp -d)"
-trap 'rm -rf "$work"' EXIT
-echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg); $(nproc) cores; threads = $threads"
+# shellcheck source=scripts/bench_lib.sh
+source scripts/bench_lib.sh
+print_load before "$(nproc) cores; threads = $threads"
 printf '| target | S0 | p | 95 %% interval | runs | levels/run | wall s | sample-steps | brute force sample-steps | ratio |\n'
 printf '|---|---|---|---|---|---|---|---|---|---|\n'
 for case in "1e-6 3.08e-4 400" "1e-9 2.2e-4 800"; do
@@ -58,15 +52,7 @@ k1 = 0.0
 k2 = 0.0
 law = "off"
 TOML
-  t0=$(date +%s.%N)
-  nice -n 10 "$bin" sweep "$work/s.toml" -o "$work/out" --threads "$threads" --quiet --force
-  t1=$(date +%s.%N)
-  python3 - "$work/out/summary.csv" "$1" "$2" "$(python3 -c "print(round($t1 - $t0, 1))")" <<'PY'
-import csv, sys
-row = next(csv.DictReader(open(sys.argv[1])))
-p, lo, hi = (float(row[k]) for k in ("capsize_probability", "capsize_probability_low", "capsize_probability_high"))
-steps, brute = int(row["sample_steps"]), float(row["brute_force_sample_steps"])
-print(f"| {sys.argv[2]} | {sys.argv[3]} | {p:.3e} | [{lo:.3e}, {hi:.3e}] | {row['runs']} | {float(row['levels_mean']):.0f} | {sys.argv[4]} | {steps:.3e} | {brute:.3e} | {brute / steps:.0f} |")
-PY
+  wall="$(timed_sweep "$work/s.toml" "$work/out" "$threads")"
+  LEVEL_DIGITS=0 rare_row "$work/out/summary.csv" "$1" "$2" "$wall"
 done
-echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
+print_load after

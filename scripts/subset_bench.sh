@@ -17,15 +17,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 threads="${1:-2}"
-if [ -n "${ROLLCLI:-}" ]; then
-  bin="$ROLLCLI"
-else
-  nice -n 10 cargo build --release --locked -p rollcli --quiet
-  bin="$PWD/target/release/rollcli"
-fi
-work="$(mktemp -d)"
-trap 'rm -rf "$work"' EXIT
-echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg); $(nproc) cores; threads = $threads"
+# shellcheck source=scripts/bench_lib.sh
+source scripts/bench_lib.sh
+print_load before "$(nproc) cores; threads = $threads"
 printf '| target | A_s | p | 95 %% interval | runs | levels/run | wall s | sample-steps | brute force sample-steps | ratio |\n'
 printf '|---|---|---|---|---|---|---|---|---|---|\n'
 for case in "1e-6 1.3053227585262397 400" "1e-9 1.0869729189911748 400"; do
@@ -66,15 +60,7 @@ k1 = 1.9
 k2 = 3.0
 law = "no_feedforward"
 TOML
-  t0=$(date +%s.%N)
-  nice -n 10 "$bin" sweep "$work/s.toml" -o "$work/out" --threads "$threads" --quiet --force
-  t1=$(date +%s.%N)
-  python3 - "$work/out/summary.csv" "$1" "$2" "$(python3 -c "print(round($t1 - $t0, 1))")" <<'PY'
-import csv, sys
-row = next(csv.DictReader(open(sys.argv[1])))
-p, lo, hi = (float(row[k]) for k in ("capsize_probability", "capsize_probability_low", "capsize_probability_high"))
-steps, brute = int(row["sample_steps"]), float(row["brute_force_sample_steps"])
-print(f"| {sys.argv[2]} | {float(sys.argv[3]):.4f} | {p:.3e} | [{lo:.3e}, {hi:.3e}] | {row['runs']} | {float(row['levels_mean']):.1f} | {sys.argv[4]} | {steps:.3e} | {brute:.3e} | {brute / steps:.0f} |")
-PY
+  wall="$(timed_sweep "$work/s.toml" "$work/out" "$threads")"
+  LEVEL_DIGITS=1 rare_row "$work/out/summary.csv" "$1" "$(printf %.4f "$2")" "$wall"
 done
-echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
+print_load after
