@@ -6,9 +6,9 @@
 //! controller's measurement noise two per control period, so their cost decides these
 //! options' speed. The counter-based streams are those of [`Stream`] (the long layout,
 //! [`Stream::block_pair`], or the short one, [`Stream::uniform_pair`]), computed here
-//! with plain integer loops over eight lanes that the compiler may vectorize with the
-//! kernel's instruction set (it does on some AVX-512 paths; on AVX2 it leaves the
-//! 32 × 32 → 64-bit multiplies scalar); the quantile's central rational function
+//! with plain integer loops over eight lanes, written so that the compiler vectorizes
+//! them with the kernel's instruction set (on AVX2, `vpmuludq` does four lanes'
+//! 32 × 32 → 64-bit products at once); the quantile's central rational function
 //! (|p − ½| ≤ 0.425, 85 % of the draws) runs on every lane at once and only the lanes in
 //! the tails take the logarithm, one by one.
 //! Every lane's numbers are those of the scalar [`normal_quantile_as241`] of its own
@@ -134,29 +134,37 @@ pub fn normal_quantile_as241(p: f64) -> f64 {
 }
 
 /// Eight lanes' Philox4x32-10 blocks (the scalar [`crate::philox4x32_10`], lane-wise).
+///
+/// The words are held in 64-bit lanes whose upper halves are don't-care: each multiply
+/// masks its operand to 32 bits, the pattern x86's `pmuludq` computes, so AVX2 does the
+/// round's 32 × 32 → 64-bit products four lanes to an instruction (on `u32` lanes the
+/// compiler left them scalar). Additions and xors carry nothing downwards, and the
+/// output keeps the low halves, so the bits are those of the scalar function.
 #[inline(always)]
 fn philox8(c: [[u32; 8]; 4], key: [[u32; 8]; 2]) -> [[u32; 8]; 4] {
-    let [mut c0, mut c1, mut c2, mut c3] = c;
-    let [mut k0, mut k1] = key;
+    const LOW: u64 = 0xFFFF_FFFF;
+    let wide = |words: [u32; 8]| words.map(u64::from);
+    let [mut c0, mut c1, mut c2, mut c3] = c.map(wide);
+    let [mut k0, mut k1] = key.map(wide);
     for round in 0..10 {
         if round > 0 {
             for i in 0..8 {
-                k0[i] = k0[i].wrapping_add(W0);
-                k1[i] = k1[i].wrapping_add(W1);
+                k0[i] = k0[i].wrapping_add(u64::from(W0));
+                k1[i] = k1[i].wrapping_add(u64::from(W1));
             }
         }
         for i in 0..8 {
-            let p0 = u64::from(M0) * u64::from(c0[i]);
-            let p1 = u64::from(M1) * u64::from(c2[i]);
-            let n0 = ((p1 >> 32) as u32) ^ c1[i] ^ k0[i];
-            let n2 = ((p0 >> 32) as u32) ^ c3[i] ^ k1[i];
+            let p0 = u64::from(M0) * (c0[i] & LOW);
+            let p1 = u64::from(M1) * (c2[i] & LOW);
+            let n0 = (p1 >> 32) ^ c1[i] ^ k0[i];
+            let n2 = (p0 >> 32) ^ c3[i] ^ k1[i];
             c0[i] = n0;
-            c1[i] = p1 as u32;
+            c1[i] = p1;
             c2[i] = n2;
-            c3[i] = p0 as u32;
+            c3[i] = p0;
         }
     }
-    [c0, c1, c2, c3]
+    [c0, c1, c2, c3].map(|words| words.map(|w| w as u32))
 }
 
 /// The open-unit uniform of a 64-bit word ([`crate::rng`]'s `open_unit`) through Φ⁻¹,
@@ -325,6 +333,39 @@ mod tests {
             let p = 10f64.powi(-e);
             let (a, b) = (normal_quantile_as241(p), normal_quantile(p));
             assert!((a - b).abs() <= 1e-14 * a.abs(), "p = {p}: {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn eight_lane_philox_gives_the_scalar_blocks_for_any_words() {
+        // Counters and keys with every bit pattern (a xorshift's words, and the extremes):
+        // the 64-bit lanes' don't-care upper halves must never reach the low halves.
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut word = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 16) as u32
+        };
+        for trial in 0..500 {
+            let mut c = [[0u32; 8]; 4];
+            let mut k = [[0u32; 8]; 2];
+            for (j, row) in c.iter_mut().chain(k.iter_mut()).enumerate() {
+                for w in row.iter_mut() {
+                    *w = match trial {
+                        0 => 0,
+                        1 => u32::MAX,
+                        _ => word() ^ (j as u32),
+                    };
+                }
+            }
+            let lanes = philox8(c, k);
+            for i in 0..8 {
+                let scalar =
+                    crate::philox4x32_10([c[0][i], c[1][i], c[2][i], c[3][i]], [k[0][i], k[1][i]]);
+                let got = [lanes[0][i], lanes[1][i], lanes[2][i], lanes[3][i]];
+                assert_eq!(got, scalar, "trial {trial}, lane {i}");
+            }
         }
     }
 
