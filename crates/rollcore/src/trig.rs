@@ -102,6 +102,49 @@ pub(crate) fn sin_cos<L: Lane>(x: L) -> (L, L) {
     (sin, cos)
 }
 
+/// Angle steps up to this size are taken by rotation in [`sin_cos_ahead`]; larger ones
+/// (and NaN) by [`sin_cos`] of the sum.
+pub(crate) const ROTATION_LIMIT: f64 = 0.125;
+
+// Taylor coefficients of sin d − d and cos d − 1 (1/3!, 1/5!, … rounded to f64).
+const T3: f64 = -1.0 / 6.0;
+const T5: f64 = 1.0 / 120.0;
+const T7: f64 = -1.0 / 5040.0;
+const T9: f64 = 1.0 / 362_880.0;
+const T4: f64 = 1.0 / 24.0;
+const T6: f64 = -1.0 / 720.0;
+const T8: f64 = 1.0 / 40_320.0;
+const T10: f64 = -1.0 / 3_628_800.0;
+
+/// (sin(θ + d), cos(θ + d)) of every lane from (sin θ, cos θ) = (`s`, `c`): for
+/// |d| ≤ [`ROTATION_LIMIT`] by rotating through d, whose sine and cosine come from their
+/// Taylor series, with neither a reduction nor a quadrant; other lanes from [`sin_cos`] of
+/// θ + d. This is how the mechanism model gets the rotor angle's sine and cosine at the
+/// RK4 stages after the first: one reduction per step instead of three.
+///
+/// Error: the series stop before d¹¹/11! and d¹²/12!, below 3 · 10⁻¹⁸ and 10⁻¹⁹ at
+/// |d| = 1/8, and the rotation is written as sin θ + (sin θ (cos d − 1) + cos θ sin d), so
+/// its terms are at most ~|d| and round well below an ulp of 1: the result is within an ulp
+/// of 1 of the exact rotation of (`s`, `c`), which [`sin_cos`] gives within two.
+#[inline(always)]
+pub(crate) fn sin_cos_ahead<L: Lane>(theta: L, s: L, c: L, d: L) -> (L, L) {
+    let z = d * d;
+    let sin_d =
+        d + (d * z) * (L::splat(T3) + z * (L::splat(T5) + z * (L::splat(T7) + z * L::splat(T9))));
+    let cos_d_m1 = z
+        * (L::splat(-0.5)
+            + z * (L::splat(T4) + z * (L::splat(T6) + z * (L::splat(T8) + z * L::splat(T10)))));
+    let mut sin = s + (s * cos_d_m1 + c * sin_d);
+    let mut cos = c + (c * cos_d_m1 - s * sin_d);
+    let small = d.simd_abs().simd_le(L::splat(ROTATION_LIMIT));
+    if (!small).any() {
+        let (s_far, c_far) = sin_cos(theta + d);
+        sin = sin.select(small, s_far);
+        cos = cos.select(small, c_far);
+    }
+    (sin, cos)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -158,6 +201,66 @@ mod tests {
             }
         }
         assert!(worst <= 4.0, "{worst} half-ulps of 1");
+    }
+
+    #[test]
+    fn rotating_ahead_is_within_three_ulps_of_one_of_libm_and_far_steps_are_sin_cos() {
+        // θ = k 2⁻¹⁰ and d = j 2⁻³⁰ have few bits, so θ + d is exact and libm's sin and
+        // cos of it are the reference (within half an ulp): the bound is sin_cos's two
+        // ulps of 1 for (sin θ, cos θ), the rotation's one, and libm's half.
+        let mut worst = 0.0f64;
+        for k in (-3000i32..30_000).step_by(7) {
+            let theta = f64::from(k) / 1024.0;
+            let (s, c) = sin_cos(theta);
+            for j in [
+                -134_217_728i32,
+                -99_999_999,
+                -1_000_003,
+                -1,
+                0,
+                1,
+                77,
+                1 << 20,
+                54_321_987,
+                134_217_728,
+            ] {
+                let d = f64::from(j) / f64::from(1u32 << 30);
+                assert!(d.abs() <= ROTATION_LIMIT && theta + d - theta == d);
+                let (sa, ca) = sin_cos_ahead(theta, s, c, d);
+                worst = worst
+                    .max(err(sa, libm::sin(theta + d)))
+                    .max(err(ca, libm::cos(theta + d)));
+            }
+        }
+        assert!(worst <= 6.0, "{worst} half-ulps of 1");
+        // Beyond the limit (and NaN) the lane is sin_cos of the sum, bit for bit.
+        for d in [0.125 + 1e-12, -0.2, 3.0, f64::NAN] {
+            let theta = 1.3;
+            let (s, c) = sin_cos(theta);
+            let (sa, ca) = sin_cos_ahead(theta, s, c, d);
+            let (sw, cw) = sin_cos(theta + d);
+            assert_eq!(
+                (sa.to_bits(), ca.to_bits()),
+                (sw.to_bits(), cw.to_bits()),
+                "{d}"
+            );
+        }
+    }
+
+    #[test]
+    fn rotating_ahead_on_wide_lanes_gives_each_lanes_scalar_bits() {
+        // A far lane among near ones must not change the near lanes' results.
+        let thetas = [0.3, -2.0, 17.25, 5.0, 100.0, -0.0, 2.5, 5.5];
+        let ds = [1e-4, 0.5, -0.1, 0.125, -3.0, 0.0, 1e-9, f64::NAN];
+        let t8 = F64x8::from_fn(|i| thetas[i]);
+        let (s8, c8) = sin_cos(t8);
+        let (sa8, ca8) = sin_cos_ahead(t8, s8, c8, F64x8::from_fn(|i| ds[i]));
+        for i in 0..8 {
+            let (s, c) = sin_cos(thetas[i]);
+            let (sa, ca) = sin_cos_ahead(thetas[i], s, c, ds[i]);
+            assert_eq!(sa8.extract(i).to_bits(), sa.to_bits(), "sin, lane {i}");
+            assert_eq!(ca8.extract(i).to_bits(), ca.to_bits(), "cos, lane {i}");
+        }
     }
 
     #[test]

@@ -189,18 +189,37 @@ impl<L: Lane> RotorLanes<L> {
         }
     }
 
-    /// The delivered torque at `s` into the step (0 ≤ s ≤ h).
+    /// The delivered torque at the four RK4 stages of a step of length `h` (at 0, h/2,
+    /// h/2 and h into it). The mechanism model takes the rotor angle's sine and cosine
+    /// once, at the step's start, and rotates them through the angle turned by h/2 and h
+    /// ([`crate::trig::sin_cos_ahead`]).
     #[inline(always)]
-    pub fn torque(&self, r: &StepRates<L>, s: f64) -> L {
-        let sl = L::splat(s);
-        let omega = r.omega0 + r.omega_rate * sl;
-        let arm = r.arm0 + r.arm_rate * sl;
+    pub fn torques(&self, r: &StepRates<L>, h: f64) -> [L; 4] {
+        let at = |s: f64| {
+            let sl = L::splat(s);
+            (r.omega0 + r.omega_rate * sl, r.arm0 + r.arm_rate * sl)
+        };
+        let [(omega0, arm0), (omega1, arm1), (omega3, arm3)] = [at(0.0), at(0.5 * h), at(h)];
         if self.mechanism {
-            let theta = self.theta + r.omega0 * sl + r.omega_rate * L::splat(0.5 * s * s);
-            let (s1, c1) = crate::trig::sin_cos(theta);
-            self.k_t * arm * mechanism_factor(s1, c1, self.cos_d, self.sin_d, omega, r.omega_rate)
+            // θ(s) = θ + ω0 s + ω' s²/2 within the step.
+            let turned = |s: f64| r.omega0 * L::splat(s) + r.omega_rate * L::splat(0.5 * s * s);
+            let (s0, c0) = crate::trig::sin_cos(self.theta);
+            let (s1, c1) = crate::trig::sin_cos_ahead(self.theta, s0, c0, turned(0.5 * h));
+            let (s3, c3) = crate::trig::sin_cos_ahead(self.theta, s0, c0, turned(h));
+            let torque = |s: L, c: L, omega: L, arm: L| {
+                self.k_t * arm * mechanism_factor(s, c, self.cos_d, self.sin_d, omega, r.omega_rate)
+            };
+            let half = torque(s1, c1, omega1, arm1);
+            [
+                torque(s0, c0, omega0, arm0),
+                half,
+                half,
+                torque(s3, c3, omega3, arm3),
+            ]
         } else {
-            self.k_t * arm * (omega * omega)
+            let torque = |omega: L, arm: L| self.k_t * arm * (omega * omega);
+            let half = torque(omega1, arm1);
+            [torque(omega0, arm0), half, half, torque(omega3, arm3)]
         }
     }
 
@@ -298,7 +317,7 @@ mod tests {
         let r = RotorLanes::<f64>::new(90.0, 0.15, &limits, ActuatorModel::Ideal);
         for u in [-3.0, -1.0, 0.5, 2.0, 5.0] {
             let rates = r.rates(u, 1e-3);
-            let t = r.torque(&rates, 0.0);
+            let t = r.torques(&rates, 1e-3)[0];
             let want = crate::model::actuator::saturate(u, 90.0 * 0.15 * 0.15);
             assert!(
                 (t - want).abs() < 4.0 * f64::EPSILON * want.abs(),
