@@ -235,12 +235,11 @@ fn run_closed_loop<'a, L: Lane, O: Observer<L>, M: RollModel<'a, L>>(
             &keys,
         )
     });
-    let delay_line = DelayLine::new(
-        padded
-            .iter()
-            .map(|s| s.extras.measurement.delay_steps(dt))
-            .collect(),
-    );
+    let delay_steps: Vec<u64> = padded
+        .iter()
+        .map(|s| s.extras.measurement.delay_steps(dt))
+        .collect();
+    let delay_line = DelayLine::<L>::new(&delay_steps);
     let delay = (sampled && !all_off && delay_line.delays()).then_some(delay_line);
 
     // The actuator: lanes with states (rate limit, reversal time, mechanism) and lanes
@@ -351,8 +350,7 @@ fn run_closed_loop<'a, L: Lane, O: Observer<L>, M: RollModel<'a, L>>(
                 step_law.command(0, xk[0], xk[1], e0)
             };
             let r = rotors.rates(cmd, h);
-            let half = rotors.torque(&r, 0.5 * dt);
-            u_states = [rotors.torque(&r, 0.0), half, half, rotors.torque(&r, dt)];
+            u_states = rotors.torques(&r, dt);
             rates = Some(r);
         }
         let mut rhs = ClosedLoop {

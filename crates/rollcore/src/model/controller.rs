@@ -274,62 +274,83 @@ impl<L: Lane> NoiseLanes<L> {
     }
 }
 
-/// Commands in flight from a delayed controller, per lane: (first step applied, command).
-pub(crate) struct DelayLine {
-    steps: Vec<u64>,
-    queue: Vec<VecDeque<(u64, f64)>>,
+/// Commands in flight from a delayed controller: the batch's commands as lane vectors, in
+/// the order sent (every lane sends at the same steps), each applied in a lane once the
+/// lane's own delay has run out. A lane applies, at step n, the latest command sent at or
+/// before n − d (d its delay in steps), the command a queue per lane would give.
+pub(crate) struct DelayLine<L: Lane> {
+    /// Each lane's delay in steps (exact as f64 below 2^53).
+    steps: L,
+    /// The lanes without delay: they apply a command as it is sent.
+    instant: L::Mask,
+    /// The distinct positive delays, ascending.
+    delays: Vec<u64>,
+    /// Commands sent and not yet applied in every lane: (step sent, command).
+    pending: VecDeque<(u64, L)>,
+    /// The next step at which some lane has a command due (u64::MAX: none).
     next_due: u64,
 }
 
-impl DelayLine {
+impl<L: Lane> DelayLine<L> {
     /// A delay line of `steps[i]` steps in lane `i`.
-    pub(crate) fn new(steps: Vec<u64>) -> Self {
-        let queue = steps.iter().map(|_| VecDeque::new()).collect();
+    pub(crate) fn new(steps: &[u64]) -> Self {
+        let mut delays: Vec<u64> = steps.iter().copied().filter(|&d| d > 0).collect();
+        delays.sort_unstable();
+        delays.dedup();
         Self {
-            steps,
-            queue,
+            steps: L::from_fn(|i| steps[i] as f64),
+            instant: L::Mask::from_fn(|i| steps[i] == 0),
+            delays,
+            pending: VecDeque::new(),
             next_due: u64::MAX,
         }
     }
 
     /// Whether any lane delays its commands.
     pub(crate) fn delays(&self) -> bool {
-        self.steps.iter().any(|&d| d > 0)
+        !self.delays.is_empty()
     }
 
     /// Sends the lanes' command `cmd` computed at step `n`: a lane without delay applies
     /// it to `held` at once.
-    pub(crate) fn send<L: Lane>(&mut self, n: u64, cmd: L, held: &mut L) {
-        for i in 0..self.steps.len() {
-            if self.steps[i] == 0 {
-                held.replace(i, cmd.extract(i));
-            } else {
-                let due = n.saturating_add(self.steps[i]);
-                self.queue[i].push_back((due, cmd.extract(i)));
-                self.next_due = self.next_due.min(due);
-            }
+    #[inline(always)]
+    pub(crate) fn send(&mut self, n: u64, cmd: L, held: &mut L) {
+        *held = cmd.select(self.instant, *held);
+        if let Some(&shortest) = self.delays.first() {
+            self.pending.push_back((n, cmd));
+            self.next_due = self.next_due.min(n.saturating_add(shortest));
         }
     }
 
     /// Applies to `held` every command due by step `n`.
-    pub(crate) fn deliver<L: Lane>(&mut self, n: u64, held: &mut L) {
+    #[inline(always)]
+    pub(crate) fn deliver(&mut self, n: u64, held: &mut L) {
         if n < self.next_due {
             return;
         }
-        let mut next = u64::MAX;
-        for (i, q) in self.queue.iter_mut().enumerate() {
-            while let Some(&(due, c)) = q.front() {
-                if due > n {
-                    break;
-                }
-                held.replace(i, c);
-                q.pop_front();
-            }
-            if let Some(&(due, _)) = q.front() {
-                next = next.min(due);
-            }
+        // Oldest first, so each lane ends with the latest command due in it (applying an
+        // earlier one again changes nothing: it was that lane's held command already).
+        for &(sent, cmd) in &self.pending {
+            let age = L::splat((n - sent) as f64);
+            *held = cmd.select(age.simd_ge(self.steps) & !self.instant, *held);
         }
-        self.next_due = next;
+        // Commands due in every lane are done; the next due step is the earliest sent +
+        // delay still ahead.
+        let longest = self.delays.last().copied().unwrap_or(0);
+        while self
+            .pending
+            .front()
+            .is_some_and(|&(sent, _)| sent.saturating_add(longest) <= n)
+        {
+            self.pending.pop_front();
+        }
+        self.next_due = self
+            .pending
+            .iter()
+            .flat_map(|&(sent, _)| self.delays.iter().map(move |&d| sent.saturating_add(d)))
+            .filter(|&due| due > n)
+            .min()
+            .unwrap_or(u64::MAX);
     }
 }
 
@@ -345,5 +366,35 @@ mod tests {
         assert_eq!(Law::NoFeedforward.command(k1, k2, a, r, m), paper + m);
         assert_eq!(Law::Pd.command(k1, k2, a, r, m), paper + m + a * a);
         assert_eq!(Law::Off.command(k1, k2, a, r, m), 0.0);
+    }
+
+    #[test]
+    fn the_delay_line_applies_in_each_lane_the_latest_command_its_delay_allows() {
+        use crate::lane::{F64x8, Lane};
+        // Lanes with delays 0, 1, 3, 3, 7, 12 and 40 steps (the last longer than the run
+        // between two sends), commands sent every 5 steps, against the rule itself: at
+        // step n a lane holds the latest command sent at a step s ≤ n − d.
+        let steps = [0u64, 1, 3, 3, 7, 12, 40, 5];
+        let mut line = DelayLine::<F64x8>::new(&steps);
+        assert!(line.delays());
+        let mut held = F64x8::splat(-1.0);
+        let mut sent: Vec<(u64, F64x8)> = Vec::new();
+        for n in 0..200u64 {
+            if n % 5 == 0 {
+                let cmd = F64x8::from_fn(|i| (n * 100 + i as u64) as f64);
+                line.send(n, cmd, &mut held);
+                sent.push((n, cmd));
+            }
+            line.deliver(n, &mut held);
+            for (i, &d) in steps.iter().enumerate() {
+                let want = sent
+                    .iter()
+                    .rev()
+                    .find(|&&(s, _)| s + d <= n)
+                    .map_or(-1.0, |(_, c)| c.extract(i));
+                assert_eq!(held.extract(i), want, "lane {i} (delay {d}) at step {n}");
+            }
+        }
+        assert!(!DelayLine::<F64x8>::new(&[0; 8]).delays());
     }
 }
