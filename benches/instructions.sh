@@ -4,8 +4,10 @@
 # -- detailed`. Instruction counts are deterministic, so they compare two builds where
 # wall times cannot: on a shared virtual machine the same run varies by ±50 %.
 #
-# Each run is 256 samples × 5000 steps; a run of 2 steps is subtracted (start-up, parsing,
-# output), and the rest divided by the 256 × 4998 sample-steps between them. valgrind runs AVX2 code at most
+# Each run is 256 samples × 5000 steps; a run of 20 steps with the same options is
+# subtracted (start-up, parsing, output), and the rest divided by the 256 × 4980
+# sample-steps between them. (20 steps, not fewer: a study refuses a delay longer than
+# its run, and the digital controller's is 10 steps.) valgrind runs AVX2 code at most
 # (not AVX-512), so the default instruction set is AVX2 (--isa to change it: scalar,
 # baseline, avx2).
 #
@@ -24,23 +26,32 @@ trap 'rm -rf "$work"' EXIT
 
 samples=256
 steps=5000
-# Instructions of one run of the workload with extra `--set`s ($@).
+# Instructions of one run of the workload ($config, default benches/workload.toml) with
+# extra `--set`s ($@).
 count() {
   valgrind --tool=callgrind --callgrind-out-file="$work/cg.out" "$bin" sweep \
-    benches/workload.toml --set samples=$samples --threads 1 --isa "$isa" -q \
+    "${config:-benches/workload.toml}" --set samples=$samples --threads 1 --isa "$isa" -q \
     -o "$work/out" --force "$@" 2>&1 |
     sed -n 's/.*Collected : \([0-9]*\).*/\1/p'
 }
 
-base="$(count --set sim.duration=0.002)"
-echo "rollcli: $bin; --isa $isa; $samples samples × $steps steps; start-up $base instructions"
+base="$(count --set sim.duration=0.02)"
+echo "rollcli: $bin; --isa $isa; $samples samples × $steps steps; the workload's start-up $base instructions"
 printf '| option | instructions per sample-step |\n|---|---|\n'
+# One row: option name $1, config $2 (empty: the workload), the `--set`s $3; the run of
+# 20 steps with the same options is subtracted, so each option's own start-up is not counted.
+row() {
+  local total start
+  # shellcheck disable=SC2086
+  total="$(config="$2" count --set sim.duration=5.0 $3)"
+  # shellcheck disable=SC2086
+  start="$(config="$2" count --set sim.duration=0.02 $3)"
+  awk -v n="$1" -v t="$total" -v b="$start" -v s=$((samples * (steps - 20))) \
+    'BEGIN { printf "| %s | %.0f |\n", n, (t - b) / s }'
+}
 # The options of `detailed` in benches/throughput.rs, as --set overrides: keep them in step.
 while IFS='|' read -r name sets; do
-  # shellcheck disable=SC2086
-  total="$(count --set sim.duration=5.0 $sets)"
-  awk -v n="$name" -v t="$total" -v b="$base" -v s=$((samples * (steps - 2))) \
-    'BEGIN { printf "| %s | %.0f |\n", n, (t - b) / s }'
+  row "$name" "" "$sets"
 done <<'OPTIONS'
 the paper's workload|
 no_feedforward|--set gains.0.law="no_feedforward"
@@ -49,3 +60,19 @@ rate_limit_reversal|--set actuator.rate_limit=1000.0 --set actuator.reversal_tim
 mechanism|--set actuator.model="mechanism"
 jonswap_64|--set wave.spectrum="jonswap" --set wave.amplitude=0.5
 OPTIONS
+
+# The digital controller's parts, and the seas that draw normals at every step (beyond
+# the bench's list). White noise has no amplitude or frequency: its config is the
+# workload's with the [wave] table replaced.
+while IFS='|' read -r name sets; do
+  row "$name" "" "$sets"
+done <<'PARTS'
+digital sampling alone|--set sim.control_period=0.005
+digital with noise|--set sim.control_period=0.005 --set controller.noise_alpha=0.01
+digital with delay|--set sim.control_period=0.005 --set controller.delay=0.01
+markov_sea_8|--set wave.spectrum="jonswap" --set wave.model="markov" --set wave.omega=0.9 --set wave.amplitude=0.5
+PARTS
+awk '/^\[wave\]/ { print "[wave]\nspectrum = \"white_noise\"\ns0 = 0.001\n"; skip = 1; next }
+     /^\[/ { skip = 0 } !skip' benches/workload.toml > "$work/white_noise.toml"
+printf 'law = "no_feedforward"\n' >> "$work/white_noise.toml"
+row "white_noise (s0 = 0.001, no_feedforward)" "$work/white_noise.toml" ""

@@ -118,7 +118,7 @@ for p in 1e-2 1e-3 1e-4; do
   fixed=$(python3 -c "import math; print(math.ceil((1.96 / 0.2) ** 2 * (1 - $p) / $p))")
   for mode in sequential fixed; do
     if [ "$mode" = sequential ]; then
-      budget=$((1 << 24))
+      budget=$((1 << 21))
       sampling='[sampling]
 relative_half_width = 0.2
 block = 64'
