@@ -555,8 +555,6 @@ pub(crate) struct MarkovSeaLanes<L: Lane> {
     current: L,
     normals: NormalLanes,
     ramp: RampLanes<L>,
-    ramp_until: f64,
-    dt: f64,
 }
 
 impl<L: Lane> MarkovSeaLanes<L> {
@@ -622,7 +620,6 @@ impl<L: Lane> MarkovSeaLanes<L> {
         for r in 0..n {
             current += c[r] * z[r];
         }
-        let longest = waves.iter().fold(0.0f64, |m, w| m.max(w.ramp_time));
         Self {
             order: n,
             blocks,
@@ -634,13 +631,7 @@ impl<L: Lane> MarkovSeaLanes<L> {
             c,
             current,
             normals: NormalLanes::new(keys, Purpose::SeaNoise),
-            ramp: RampLanes::new(waves),
-            ramp_until: if longest > 0.0 {
-                longest * (1.0 + 1e-9) + dt
-            } else {
-                0.0
-            },
-            dt,
+            ramp: RampLanes::new(waves, dt),
         }
     }
 
@@ -693,16 +684,7 @@ impl<L: Lane> MarkovSeaLanes<L> {
         let s1 = self.advance(2 * n);
         let s2 = self.advance(2 * n + 1);
         self.current = s2;
-        if t < self.ramp_until {
-            let h = self.dt;
-            [
-                s0 * self.ramp.at(t),
-                s1 * self.ramp.at(t + 0.5 * h),
-                s2 * self.ramp.at(t + h),
-            ]
-        } else {
-            [s0, s1, s2]
-        }
+        self.ramp.apply(t, [s0, s1, s2])
     }
 }
 

@@ -440,8 +440,6 @@ pub(crate) struct SeaLanes<L> {
     /// The sum at the rotors' current angle (the end of the last step), if known.
     current: Option<L>,
     ramp: RampLanes<L>,
-    ramp_until: f64,
-    dt: f64,
 }
 
 impl<L: Lane> SeaLanes<L> {
@@ -454,17 +452,10 @@ impl<L: Lane> SeaLanes<L> {
                 WaveRotor::new(&comp, dt)
             })
             .collect();
-        let longest = ramps.iter().fold(0.0f64, |m, w| m.max(w.ramp_time));
         Self {
             rotors,
             current: None,
-            ramp: RampLanes::new(ramps),
-            ramp_until: if longest > 0.0 {
-                longest * (1.0 + 1e-9) + dt
-            } else {
-                0.0
-            },
-            dt,
+            ramp: RampLanes::new(ramps, dt),
         }
     }
 
@@ -503,16 +494,7 @@ impl<L: Lane> SeaLanes<L> {
         let s1 = self.advance_and_sum();
         let s2 = self.advance_and_sum();
         self.current = Some(s2);
-        if t < self.ramp_until {
-            let h = self.dt;
-            [
-                s0 * self.ramp.at(t),
-                s1 * self.ramp.at(t + 0.5 * h),
-                s2 * self.ramp.at(t + h),
-            ]
-        } else {
-            [s0, s1, s2]
-        }
+        self.ramp.apply(t, [s0, s1, s2])
     }
 }
 

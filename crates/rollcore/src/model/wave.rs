@@ -107,19 +107,32 @@ fn smoothstep<L: Lane>(x: L) -> L {
     x * x * (L::splat(3.0) - L::splat(2.0) * x)
 }
 
-/// Ramp coefficients of a batch of waves, lane-wise.
+/// Ramp coefficients of a batch of waves, lane-wise, for steps of `dt`.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct RampLanes<L> {
     inv: L,
     off: L,
+    /// Past this time every lane's ramp factor is exactly 1: t · (1/T) rounds to at least
+    /// 1 once t ≥ T (1 + 1e-9), so skipping the ramp changes no bit.
+    until: f64,
+    dt: f64,
 }
 
 impl<L: Lane> RampLanes<L> {
-    /// Packs the ramps of `waves` (one per lane).
-    pub fn new(waves: &[RegularWave]) -> Self {
+    /// Packs the ramps of `waves` (one per lane) for steps of `dt`.
+    pub fn new(waves: &[RegularWave], dt: f64) -> Self {
+        let longest = waves[..L::LANES]
+            .iter()
+            .fold(0.0f64, |m, w| m.max(w.ramp_time));
         Self {
             inv: L::from_fn(|i| waves[i].ramp_coefficients().0),
             off: L::from_fn(|i| waves[i].ramp_coefficients().1),
+            until: if longest > 0.0 {
+                longest * (1.0 + 1e-9) + dt
+            } else {
+                0.0
+            },
+            dt,
         }
     }
 
@@ -127,6 +140,28 @@ impl<L: Lane> RampLanes<L> {
     #[inline(always)]
     pub fn at(&self, t: f64) -> L {
         smoothstep((L::splat(t) * self.inv + self.off).simd_min(L::splat(1.0)))
+    }
+
+    /// Whether some lane's ramp factor may still be below 1 in the step from `t`.
+    #[inline(always)]
+    pub fn active(&self, t: f64) -> bool {
+        t < self.until
+    }
+
+    /// Moments `s` at t, t + dt/2 and t + dt, times their ramp factors (unchanged once
+    /// every ramp is complete: times 1 is exact).
+    #[inline(always)]
+    pub fn apply(&self, t: f64, s: [L; 3]) -> [L; 3] {
+        if self.active(t) {
+            let h = self.dt;
+            [
+                s[0] * self.at(t),
+                s[1] * self.at(t + 0.5 * h),
+                s[2] * self.at(t + h),
+            ]
+        } else {
+            s
+        }
     }
 }
 
@@ -194,26 +229,15 @@ impl<L: Lane> WaveRotor<L> {
 pub(crate) struct WaveLanes<L> {
     rotor: WaveRotor<L>,
     ramp: RampLanes<L>,
-    ramp_until: f64,
     dt: f64,
 }
 
 impl<L: Lane> WaveLanes<L> {
     /// Packs `waves` (one per lane) for steps of `dt`.
     pub fn new(waves: &[RegularWave], dt: f64) -> Self {
-        let longest = waves[..L::LANES]
-            .iter()
-            .fold(0.0f64, |m, w| m.max(w.ramp_time));
         Self {
             rotor: WaveRotor::new(waves, dt),
-            ramp: RampLanes::new(waves),
-            // Past this time every lane's ramp factor is exactly 1: t · (1/T) rounds to
-            // at least 1 once t ≥ T (1 + 1e-9), so skipping the ramp changes no bit.
-            ramp_until: if longest > 0.0 {
-                longest * (1.0 + 1e-9) + dt
-            } else {
-                0.0
-            },
+            ramp: RampLanes::new(waves, dt),
             dt,
         }
     }
@@ -225,7 +249,7 @@ impl<L: Lane> WaveLanes<L> {
             self.rotor.anchor(t);
         }
         let dt = self.dt;
-        if t < self.ramp_until {
+        if self.ramp.active(t) {
             let w0 = self.rotor.moment(self.ramp.at(t));
             self.rotor.advance_half_step();
             let w1 = self.rotor.moment(self.ramp.at(t + 0.5 * dt));
