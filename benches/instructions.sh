@@ -26,6 +26,9 @@ trap 'rm -rf "$work"' EXIT
 
 samples=256
 steps=5000
+# The short run whose count is subtracted: start-up, parsing and output, and any option's
+# set-up (a sea's components, a controller's delay line).
+short_steps=20
 # Instructions of one run of the workload ($config, default benches/workload.toml) with
 # extra `--set`s ($@).
 count() {
@@ -35,18 +38,18 @@ count() {
     sed -n 's/.*Collected : \([0-9]*\).*/\1/p'
 }
 
-base="$(count --set sim.duration=0.02)"
-echo "rollcli: $bin; --isa $isa; $samples samples × $steps steps; the workload's start-up $base instructions"
+echo "rollcli: $bin; --isa $isa; $samples samples × $steps steps, less a run of $short_steps steps"
 printf '| option | instructions per sample-step |\n|---|---|\n'
 # One row: option name $1, config $2 (empty: the workload), the `--set`s $3; the run of
-# 20 steps with the same options is subtracted, so each option's own start-up is not counted.
+# $short_steps steps with the same options is subtracted, so each option's own start-up is
+# not counted. (The workload's dt is 1e-3.)
 row() {
   local total start
   # shellcheck disable=SC2086
-  total="$(config="$2" count --set sim.duration=5.0 $3)"
+  total="$(config="$2" count --set sim.duration="$(awk -v n=$steps 'BEGIN { print n * 1e-3 }')" $3)"
   # shellcheck disable=SC2086
-  start="$(config="$2" count --set sim.duration=0.02 $3)"
-  awk -v n="$1" -v t="$total" -v b="$start" -v s=$((samples * (steps - 20))) \
+  start="$(config="$2" count --set sim.duration="$(awk -v n=$short_steps 'BEGIN { print n * 1e-3 }')" $3)"
+  awk -v n="$1" -v t="$total" -v b="$start" -v s=$((samples * (steps - short_steps))) \
     'BEGIN { printf "| %s | %.0f |\n", n, (t - b) / s }'
 }
 # The options of `detailed` in benches/throughput.rs, as --set overrides: keep them in step.
