@@ -495,6 +495,32 @@ fn cell_series(s: &Summary, sel: &Selection, gains: &[String]) -> (String, Vec<C
     (x_title, series)
 }
 
+/// The kept rows as estimate series (grouped as [`cell_series`] groups them), each row's
+/// estimate given by `point(row, x)`; rows it gives `None` for are left out. Returns the x
+/// axis' title and the series.
+fn estimate_series(
+    s: &Summary,
+    sel: &Selection,
+    gains: &[String],
+    mut point: impl FnMut(usize, f64) -> Option<Estimate>,
+) -> (String, Vec<EstimateSeries>) {
+    let (x_title, groups) = cell_series(s, sel, gains);
+    let mut series = Vec::with_capacity(groups.len());
+    for c in groups {
+        let points = c
+            .rows
+            .into_iter()
+            .filter_map(|(r, x)| point(r, x))
+            .collect();
+        series.push(EstimateSeries {
+            name: c.name,
+            colour: c.colour,
+            points,
+        });
+    }
+    (x_title, series)
+}
+
 /// Exposure studies: the capsize rate of every cell with its Garwood 95 % interval
 /// (per hour when the ship has a roll period), a cell without a capsize as its one-sided
 /// 95 % upper bound, against the x axis on a log scale.
@@ -510,38 +536,26 @@ fn rates(s: &Summary, sel: &Selection, gains: &[String]) -> Option<Figure> {
     let high = s.column(&format!("{prefix}_ci_high"))?;
     let bound = s.column(&format!("{prefix}_upper_95"))?;
     let count = s.column("capsizes_exposed");
-    let (x_title, groups) = cell_series(s, sel, gains);
-    let series = groups
-        .into_iter()
-        .map(|c| EstimateSeries {
-            name: c.name,
-            colour: c.colour,
-            points: c
-                .rows
-                .into_iter()
-                .filter_map(|(r, x)| {
-                    let none = count.map_or(rate[r] == Some(0.0), |c| c[r] == Some(0.0));
-                    Some(if none {
-                        Estimate {
-                            x,
-                            value: None,
-                            low: 0.0,
-                            high: bound[r]?,
-                            open: false,
-                        }
-                    } else {
-                        Estimate {
-                            x,
-                            value: Some(rate[r]?),
-                            low: low[r]?,
-                            high: high[r]?,
-                            open: false,
-                        }
-                    })
-                })
-                .collect(),
+    let (x_title, series) = estimate_series(s, sel, gains, |r, x| {
+        let none = count.map_or(rate[r] == Some(0.0), |c| c[r] == Some(0.0));
+        Some(if none {
+            Estimate {
+                x,
+                value: None,
+                low: 0.0,
+                high: bound[r]?,
+                open: false,
+            }
+        } else {
+            Estimate {
+                x,
+                value: Some(rate[r]?),
+                low: low[r]?,
+                high: high[r]?,
+                open: false,
+            }
         })
-        .collect();
+    });
     let unit = if per_hour {
         "per hour of ship time (the roll period from [ship])"
     } else {
@@ -575,33 +589,21 @@ fn rare_probability(
     let low = s.column("capsize_probability_low")?;
     let high = s.column("capsize_probability_high")?;
     let method_col = s.header.iter().position(|h| h == "method")?;
-    let (x_title, groups) = cell_series(s, sel, gains);
     let mut zero = 0usize;
-    let series = groups
-        .into_iter()
-        .map(|c| EstimateSeries {
-            name: c.name,
-            colour: c.colour,
-            points: c
-                .rows
-                .into_iter()
-                .filter_map(|(r, x)| {
-                    let v = p[r]?;
-                    if v <= 0.0 {
-                        zero += 1;
-                        return None;
-                    }
-                    Some(Estimate {
-                        x,
-                        value: Some(v),
-                        low: low[r]?,
-                        high: high[r]?,
-                        open: false,
-                    })
-                })
-                .collect(),
+    let (x_title, series) = estimate_series(s, sel, gains, |r, x| {
+        let v = p[r]?;
+        if v <= 0.0 {
+            zero += 1;
+            return None;
+        }
+        Some(Estimate {
+            x,
+            value: Some(v),
+            low: low[r]?,
+            high: high[r]?,
+            open: false,
         })
-        .collect();
+    });
     if zero > 0 {
         notes.push(format!(
             "{zero} cell(s) have a capsize probability of 0 (every run died out before a capsize): they are not drawn on the logarithmic scale; more replicas (samples) per run reach them"
@@ -734,29 +736,17 @@ fn samples_used(s: &Summary, sel: &Selection, gains: &[String]) -> Option<Figure
     if s.rows.iter().all(|r| r[reason_col] == "fixed") {
         return None;
     }
-    let (x_title, groups) = cell_series(s, sel, gains);
-    let series = groups
-        .into_iter()
-        .map(|c| EstimateSeries {
-            name: c.name,
-            colour: c.colour,
-            points: c
-                .rows
-                .into_iter()
-                .filter_map(|(r, x)| {
-                    let v = n[r]?;
-                    let open = s.rows[r][reason_col].ends_with("_budget");
-                    Some(Estimate {
-                        x,
-                        value: Some(v),
-                        low: v,
-                        high: v,
-                        open,
-                    })
-                })
-                .collect(),
+    let (x_title, series) = estimate_series(s, sel, gains, |r, x| {
+        let v = n[r]?;
+        let open = s.rows[r][reason_col].ends_with("_budget");
+        Some(Estimate {
+            x,
+            value: Some(v),
+            low: v,
+            high: v,
+            open,
         })
-        .collect();
+    });
     Some(Figure {
         id: "samples-used".to_owned(),
         title: "How many samples each cell needed (sequential sampling)".to_owned(),
