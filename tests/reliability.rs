@@ -10,7 +10,9 @@
 use std::path::Path;
 use std::process::{Child, Output};
 
-use crate::support::{SMALL, read_csv, rollcli, signal, spawn, tree, wait_until, write_config};
+use crate::support::{
+    SMALL, Tmpfs, read_csv, rollcli, signal, spawn, tree, wait_until, write_config,
+};
 
 const FILES: [&str; 6] = [
     "summary.csv",
@@ -811,49 +813,13 @@ fn shards_killed_and_requeued_with_resume_merge_into_the_files_of_one_run() {
 
 // ---- full disk ---------------------------------------------------------------------------
 
-/// A tmpfs of `opts` mounted at `dir` (root only); unmounted on drop. Not root: None,
-/// and under CI that is a failure, not a skip.
-struct Tmpfs(std::path::PathBuf);
-
-impl Tmpfs {
-    fn mount(dir: &Path, opts: &str) -> Option<Self> {
-        let uid = std::process::Command::new("id").arg("-u").output().ok()?;
-        if String::from_utf8_lossy(&uid.stdout).trim() != "0" {
-            assert!(
-                std::env::var_os("CI").is_none(),
-                "CI runs as root: the full-disk checks must run there"
-            );
-            eprintln!("not root: the full-disk checks need to mount a tmpfs; skipped");
-            return None;
-        }
-        std::fs::create_dir_all(dir).expect("mount point");
-        let st = std::process::Command::new("mount")
-            .args(["-t", "tmpfs", "-o", opts, "tmpfs"])
-            .arg(dir)
-            .status()
-            .expect("mount runs");
-        assert!(
-            st.success(),
-            "root could not mount a tmpfs at {}",
-            dir.display()
-        );
-        Some(Self(dir.to_path_buf()))
-    }
-}
-
-impl Drop for Tmpfs {
-    fn drop(&mut self) {
-        let _ = std::process::Command::new("umount").arg(&self.0).status();
-    }
-}
-
 #[test]
 fn outputs_larger_than_the_free_space_are_refused_before_any_work_with_the_figures() {
     let dir = tempfile::tempdir().expect("tmp");
     let d = dir.path();
     write_config(d, &SMALL.replace("samples = 12", "samples = 400"));
     let mnt = d.join("small");
-    let Some(_fs) = Tmpfs::mount(&mnt, "size=64k") else {
+    let Some(_fs) = Tmpfs::mount(&mnt, "size=64k", "the full-disk checks") else {
         return;
     };
     let out = mnt.join("out");
@@ -879,7 +845,7 @@ fn a_disk_that_fills_during_the_sweep_fails_with_exit_1_and_resume_finishes_it()
     sixteen_cells(d);
     ok(&rollcli(d, &sweep_args("clean", &[])));
     let mnt = d.join("disk");
-    let Some(_fs) = Tmpfs::mount(&mnt, "size=8m") else {
+    let Some(_fs) = Tmpfs::mount(&mnt, "size=8m", "the full-disk checks") else {
         return;
     };
     let out = mnt.join("out");

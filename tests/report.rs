@@ -46,6 +46,32 @@ fn figure_ids(doc: &roxmltree::Document<'_>) -> Vec<String> {
         .collect()
 }
 
+/// A report page as an XML document (its SVGs are inline, its DOCTYPE is HTML's), or a
+/// panic naming the parse error.
+fn parse_page(text: &str) -> roxmltree::Document<'_> {
+    roxmltree::Document::parse_with_options(
+        text,
+        roxmltree::ParsingOptions {
+            allow_dtd: true,
+            ..Default::default()
+        },
+    )
+    .unwrap_or_else(|e| panic!("the report is not well-formed XML: {e}"))
+}
+
+/// The page's `<figure>` with this id, or a panic listing the ids there are.
+fn figure<'a, 'i>(doc: &'a roxmltree::Document<'i>, id: &str) -> roxmltree::Node<'a, 'i> {
+    elements(doc, "figure")
+        .into_iter()
+        .find(|f| f.attribute("id") == Some(id))
+        .unwrap_or_else(|| panic!("no figure {id}: {:?}", figure_ids(doc)))
+}
+
+/// A numeric attribute of an SVG element.
+fn attr(n: roxmltree::Node<'_, '_>, a: &str) -> f64 {
+    n.attribute(a).and_then(|v| v.parse().ok()).expect(a)
+}
+
 #[test]
 fn report_is_well_formed_self_contained_and_names_every_cell() {
     let dir = tempfile::tempdir().expect("tmp");
@@ -55,14 +81,7 @@ fn report_is_well_formed_self_contained_and_names_every_cell() {
     let o = report(dir.path(), &["s", "-o", "page.html", "--png", "figs"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(dir.path().join("page.html")).expect("page written");
-    let doc = roxmltree::Document::parse_with_options(
-        &text,
-        roxmltree::ParsingOptions {
-            allow_dtd: true,
-            ..Default::default()
-        },
-    )
-    .unwrap_or_else(|e| panic!("the report is not well-formed XML: {e}"));
+    let doc = parse_page(&text);
     assert_eq!(doc.root_element().tag_name().name(), "html");
 
     // Self-contained: no script, nothing loaded from anywhere.
@@ -230,14 +249,7 @@ fn report_goes_into_the_sweep_directory_by_default_and_fix_slices_the_maps() {
         ["1.0", "1.0"],
         "the study capsizes where the test expects"
     );
-    let doc = roxmltree::Document::parse_with_options(
-        &text,
-        roxmltree::ParsingOptions {
-            allow_dtd: true,
-            ..Default::default()
-        },
-    )
-    .expect("well-formed");
+    let doc = parse_page(&text);
     let map = elements(&doc, "figure")[0];
     let annotations: Vec<String> = map
         .descendants()
@@ -361,14 +373,7 @@ fn a_one_axis_study_gets_a_note_and_curves_instead_of_maps() {
     assert!(err.contains("no samples.csv"), "{err}");
     assert!(err.contains("no trajectories.mcap"), "{err}");
     let text = std::fs::read_to_string(out.join("report.html")).expect("report");
-    let doc = roxmltree::Document::parse_with_options(
-        &text,
-        roxmltree::ParsingOptions {
-            allow_dtd: true,
-            ..Default::default()
-        },
-    )
-    .expect("well-formed");
+    let doc = parse_page(&text);
     assert_eq!(
         figure_ids(&doc),
         [
@@ -442,14 +447,7 @@ fn columns_are_read_from_the_header_so_new_statistics_are_drawn_too() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("has no run.json"), "{}", stderr(&o));
     let page = std::fs::read_to_string(dir.path().join("extra.html")).expect("page");
-    let doc = roxmltree::Document::parse_with_options(
-        &page,
-        roxmltree::ParsingOptions {
-            allow_dtd: true,
-            ..Default::default()
-        },
-    )
-    .expect("well-formed");
+    let doc = parse_page(&page);
     let ids = figure_ids(&doc);
     assert!(ids.contains(&"roll-reduction-map".to_owned()), "{ids:?}");
     assert!(page.contains("Mean over motor top speed ω_max (2 values)"));
@@ -488,14 +486,7 @@ fn report_leads_with_the_physics_marks_partial_averages_and_the_clipped_command(
     let o = report(dir.path(), &["s", "-o", "page.html", "--quiet"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(dir.path().join("page.html")).expect("page");
-    let doc = roxmltree::Document::parse_with_options(
-        &text,
-        roxmltree::ParsingOptions {
-            allow_dtd: true,
-            ..Default::default()
-        },
-    )
-    .expect("well-formed");
+    let doc = parse_page(&text);
 
     // The study section: the physical settings first and in the open (not in <details>),
     // the run's metadata after them.
@@ -610,33 +601,17 @@ fn exposure_rates_are_drawn_on_a_log_axis_with_intervals_and_bounds() {
     let col = |k: &str| header.iter().position(|h| h == k).expect(k);
     let num = |r: &Vec<String>, k: &str| -> f64 { r[col(k)].parse().expect(k) };
     let text = std::fs::read_to_string(out.join("report.html")).expect("report");
-    let doc = roxmltree::Document::parse_with_options(
-        &text,
-        roxmltree::ParsingOptions {
-            allow_dtd: true,
-            ..Default::default()
-        },
-    )
-    .expect("well-formed");
+    let doc = parse_page(&text);
     let ids = figure_ids(&doc);
     assert!(
         ids.contains(&"capsize-rate".to_owned()) && ids.contains(&"samples-used".to_owned()),
         "{ids:?}"
     );
-    let figure = |id: &str| {
-        elements(&doc, "figure")
-            .into_iter()
-            .find(|f| f.attribute("id") == Some(id))
-            .expect(id)
-    };
-    let attr = |n: roxmltree::Node<'_, '_>, a: &str| -> f64 {
-        n.attribute(a).and_then(|v| v.parse().ok()).expect(a)
-    };
 
     // The rate figure. Its y axis is logarithmic: the decade ticks are equally spaced
     // (to the pixel rounding of their positions), and every drawn estimate sits at
     // y(1e0) − log10(rate) · (one decade) within 1.5 px (two roundings to whole pixels).
-    let f = figure("capsize-rate");
+    let f = figure(&doc, "capsize-rate");
     assert!(text_of(f).contains("capsize rate per hour (per h)"));
     let (y0, y1, y2) = (tick_y(f, "1e0"), tick_y(f, "1e1"), tick_y(f, "1e2"));
     let decade = y0 - y1;
@@ -714,7 +689,7 @@ fn exposure_rates_are_drawn_on_a_log_axis_with_intervals_and_bounds() {
     assert_eq!(arrows.len(), bounds);
 
     // The samples figure: each cell's n, open (unfilled) where a budget ran out.
-    let f = figure("samples-used");
+    let f = figure(&doc, "samples-used");
     let (y0, y1) = (tick_y(f, "1e1"), tick_y(f, "1e2"));
     let decade = y0 - y1;
     let marks: Vec<(f64, bool)> = f
@@ -784,14 +759,7 @@ fn a_ships_report_gives_its_plant_units_in_seconds_and_degrees() {
     );
     // Every figure's titles and captions give the sizes (the tables' headers keep the
     // plant units: their columns in degrees and seconds sit beside them).
-    let doc = roxmltree::Document::parse_with_options(
-        &text,
-        roxmltree::ParsingOptions {
-            allow_dtd: true,
-            ..Default::default()
-        },
-    )
-    .expect("well-formed");
+    let doc = parse_page(&text);
     let figures = elements(&doc, "figure");
     assert!(figures.len() >= 5, "{} figures", figures.len());
     for f in figures {
@@ -853,23 +821,7 @@ fn rare_probabilities_and_the_level_curve_are_drawn_on_log_axes() {
         !text.contains("sweep with --samples"),
         "asks for samples.csv"
     );
-    let doc = roxmltree::Document::parse_with_options(
-        &text,
-        roxmltree::ParsingOptions {
-            allow_dtd: true,
-            ..Default::default()
-        },
-    )
-    .expect("well-formed");
-    let figure = |id: &str| {
-        elements(&doc, "figure")
-            .into_iter()
-            .find(|f| f.attribute("id") == Some(id))
-            .unwrap_or_else(|| panic!("no figure {id}: {:?}", figure_ids(&doc)))
-    };
-    let attr = |n: roxmltree::Node<'_, '_>, a: &str| -> f64 {
-        n.attribute(a).and_then(|v| v.parse().ok()).expect(a)
-    };
+    let doc = parse_page(&text);
     let circles = |f: roxmltree::Node<'_, '_>| -> Vec<(f64, f64)> {
         f.descendants()
             .filter(|n| n.tag_name().name() == "circle")
@@ -899,7 +851,7 @@ fn rare_probabilities_and_the_level_curve_are_drawn_on_log_axes() {
         p.iter().all(|&v| v > 0.0) && p[1] / p[0] > 10.0,
         "two cells decades apart: {p:?}"
     );
-    let f = figure("rare-probability");
+    let f = figure(&doc, "rare-probability");
     assert!(text_of(f).contains("adaptive multilevel splitting"));
     let (y_one, decade) = scale(f);
     let at = |v: f64| y_one - v.log10() * decade;
@@ -954,7 +906,7 @@ fn rare_probabilities_and_the_level_curve_are_drawn_on_log_axes() {
         }
     }
     assert!(want.len() > 20, "{} levels", want.len());
-    let f = figure("level-curve");
+    let f = figure(&doc, "level-curve");
     let (y_one, decade) = scale(f);
     let dots = circles(f);
     assert_eq!(

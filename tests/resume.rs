@@ -5,7 +5,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::support::{SMALL, rollcli, write_config};
+use crate::support::{SMALL, Tmpfs, rollcli, write_config};
 
 const FILES: [&str; 3] = ["summary.csv", "samples.csv", "trajectories.mcap"];
 
@@ -264,40 +264,6 @@ fn sigint_stops_within_a_second_keeps_the_checkpoint_and_exits_130() {
     same_files(&d.join("clean"), &d.join("out"));
 }
 
-/// Mounts a tmpfs of `size` with `opts` at `dir` (root only); unmounted on drop.
-struct Tmpfs(std::path::PathBuf);
-
-impl Tmpfs {
-    fn mount(dir: &Path, opts: &str) -> Option<Self> {
-        let uid = Command::new("id").arg("-u").output().ok()?;
-        if String::from_utf8_lossy(&uid.stdout).trim() != "0" {
-            crate::support::skip(
-                "the full-disk and read-only-disk checks",
-                "not root: they mount a tmpfs",
-            );
-            return None;
-        }
-        std::fs::create_dir_all(dir).expect("mount point");
-        let st = Command::new("mount")
-            .args(["-t", "tmpfs", "-o", opts, "tmpfs"])
-            .arg(dir)
-            .status()
-            .expect("mount runs");
-        assert!(
-            st.success(),
-            "root could not mount a tmpfs at {}",
-            dir.display()
-        );
-        Some(Self(dir.to_path_buf()))
-    }
-}
-
-impl Drop for Tmpfs {
-    fn drop(&mut self) {
-        let _ = Command::new("umount").arg(&self.0).status();
-    }
-}
-
 #[test]
 fn a_full_or_read_only_disk_is_refused_before_any_work_and_leaves_no_final_file() {
     let dir = tempfile::tempdir().expect("tmp");
@@ -308,7 +274,7 @@ fn a_full_or_read_only_disk_is_refused_before_any_work_and_leaves_no_final_file(
         ("ro,size=1m", "Read-only file system"),
     ] {
         let mnt = d.join(format!("disk-{}", opts.len()));
-        let Some(_fs) = Tmpfs::mount(&mnt, opts) else {
+        let Some(_fs) = Tmpfs::mount(&mnt, opts, "the full-disk and read-only-disk checks") else {
             return;
         };
         let out = mnt.join("out");

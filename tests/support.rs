@@ -75,6 +75,39 @@ pub fn skip(test: &str, why: &str) {
     notice(&format!("SKIPPED {test}: {why}"));
 }
 
+/// A tmpfs mounted at `dir` with the mount options `opts` (the full-disk and read-only
+/// checks), unmounted on drop. Only root can mount: elsewhere `None`, printed as a skip of
+/// `test`, and under CI a failure ([`skip`]).
+pub struct Tmpfs(PathBuf);
+
+impl Tmpfs {
+    pub fn mount(dir: &Path, opts: &str, test: &str) -> Option<Self> {
+        let uid = Command::new("id").arg("-u").output().ok()?;
+        if String::from_utf8_lossy(&uid.stdout).trim() != "0" {
+            skip(test, "not root: it mounts a tmpfs");
+            return None;
+        }
+        std::fs::create_dir_all(dir).expect("mount point");
+        let st = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", opts, "tmpfs"])
+            .arg(dir)
+            .status()
+            .expect("mount runs");
+        assert!(
+            st.success(),
+            "root could not mount a tmpfs at {}",
+            dir.display()
+        );
+        Some(Self(dir.to_path_buf()))
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
 /// The instruction sets this CPU runs. The others are printed as skipped by `test`: no
 /// machine has every one, so this is no failure under CI.
 pub fn available_isas(test: &str) -> Vec<Isa> {
