@@ -466,20 +466,15 @@ impl<L: Lane> SeaLanes<L> {
             .fold(L::splat(0.0), |s, r| s + r.unramped_moment())
     }
 
-    /// Advances every rotor by two half steps and sums the components after each: the
-    /// moments at t + h/2 and t + h, in one pass over the rotors (each rotor's state is
-    /// loaded and stored once per step). Both sums run in component order, as two passes
-    /// of one half step each would: the same bits.
+    /// Advances every rotor by half a step and sums the components there (one pass).
     #[inline(always)]
-    fn advance_and_sum_twice(&mut self) -> (L, L) {
-        let (mut half, mut full) = (L::splat(0.0), L::splat(0.0));
+    fn advance_and_sum(&mut self) -> L {
+        let mut s = L::splat(0.0);
         for r in &mut self.rotors {
             r.advance_half_step();
-            half += r.unramped_moment();
-            r.advance_half_step();
-            full += r.unramped_moment();
+            s += r.unramped_moment();
         }
-        (half, full)
+        s
     }
 
     /// The summed moment at t, t + h/2 and t + h of step `n`.
@@ -496,7 +491,8 @@ impl<L: Lane> SeaLanes<L> {
             Some(s) => s,
             None => self.sum(),
         };
-        let (s1, s2) = self.advance_and_sum_twice();
+        let s1 = self.advance_and_sum();
+        let s2 = self.advance_and_sum();
         self.current = Some(s2);
         self.ramp.apply(t, [s0, s1, s2])
     }
