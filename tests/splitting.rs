@@ -6,9 +6,12 @@
 //!
 //! (Rice's rate for a linear closed loop down to 10⁻⁹ is tests/python/test_splitting_rice.py.)
 
-use crate::support::{available_isas, run_study, study};
+use crate::support::{available_isas, rollcli, run_study, study, write_config};
 use rollcore::splitting::{SplittingCell, run_cell};
-use rollcore::{Isa, Kernel, Lineage, PathSpec, record_path, run_paths};
+use rollcore::{
+    Isa, Kernel, Lineage, PathChoice, PathSpec, RareMethod, ReplayError, record_path, replay_path,
+    run_paths,
+};
 
 /// The uncontrolled escape equation α'' + β α' + α − α² = ξ (β = 0.1), white noise of
 /// two-sided density `s0`, from rest, to `duration` in steps of 0.05, with `rest` added.
@@ -268,6 +271,107 @@ fn a_split_path_follows_its_parent_to_the_branch_and_replays_exactly() {
         checked += 1;
     }
     assert!(checked >= 10, "{checked} split capsizes checked");
+}
+
+/// `replay_path`, which `rollcli simulate --lineage` and `rollpy.simulate(lineage=...)`
+/// call, is the recorded path of the event's root sample and lineage, to the bit; what is
+/// not a path of the study is refused with its reason, and by the CLI with exit 2 and a
+/// message naming the option.
+#[test]
+fn a_replayed_path_is_its_recorded_path_and_other_paths_are_refused() {
+    let s = study(&small());
+    let set = s.splitting().expect("[rare]");
+    let c = run_cell(&s, &set, 0, Isa::detect(), &|_| {});
+    let e = c
+        .runs
+        .iter()
+        .flat_map(|r| &r.events)
+        .find(|e| !e.lineage.0.is_empty())
+        .expect("a split path that capsized");
+    let text = e.lineage.to_text();
+    let choice = PathChoice::Lineage {
+        sample: u64::from(e.sample),
+        lineage: &text,
+    };
+    let got = replay_path(&s, 0, choice, 3).expect("replays");
+    let j = e.sample as usize;
+    let params = s.cell_samples_range(0, j..j + 1).params[0];
+    let (m, end, path) = record_path(s.sim(), set.score, &params, &e.lineage, None, 3);
+    assert_eq!(m.capsize_time, Some(e.capsize_time));
+    assert_eq!(
+        (got.metrics, got.end, &got.trajectory, &got.lineage),
+        (m, end, &path, &e.lineage)
+    );
+    assert_eq!((got.params, got.inputs), (params, None));
+
+    let root = |sample| PathChoice::Lineage {
+        sample,
+        lineage: "",
+    };
+    // 4 runs × 32 replicas: root samples 0 to 127.
+    assert_eq!(
+        replay_path(&s, 0, root(128), 1).unwrap_err(),
+        ReplayError::Sample {
+            sample: 128,
+            roots: 128
+        }
+    );
+    assert!(replay_path(&s, 0, root(127), 1).is_ok());
+    assert!(matches!(
+        replay_path(&s, 1, root(0), 1),
+        Err(ReplayError::Cell(_))
+    ));
+    let bad = PathChoice::Lineage {
+        sample: 0,
+        lineage: "x",
+    };
+    assert!(matches!(
+        replay_path(&s, 0, bad, 1),
+        Err(ReplayError::Lineage(_))
+    ));
+    assert_eq!(
+        replay_path(&s, 0, PathChoice::Inputs(&[0.0]), 1).unwrap_err(),
+        ReplayError::WrongMethod {
+            method: RareMethod::Splitting
+        }
+    );
+    let counting = study(&escape(32, s0_at(6.0), 40.0, ""));
+    assert_eq!(
+        replay_path(&counting, 0, root(0), 1).unwrap_err(),
+        ReplayError::NotRare
+    );
+
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    write_config(d, &small());
+    for (args, message) in [
+        (
+            &["--sample", "128", "--lineage", ""][..],
+            "--sample 128: the cell's runs have root samples 0 to 127",
+        ),
+        (&["--lineage", "x"], "--lineage x: "),
+        (&["--cell", "1", "--lineage", ""], "--cell 1 "),
+        (&["--inputs", "0"], "rare.method is \"splitting\""),
+        (
+            &["--inputs", "abc"],
+            "--inputs: `abc` is not a finite number",
+        ),
+        (
+            &["--lineage", "", "--set", "plant.beta=0.2"],
+            "--set with --lineage",
+        ),
+    ] {
+        let mut all = vec!["simulate", "study.toml"];
+        all.extend_from_slice(args);
+        let o = rollcli(d, &all);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(message), "{args:?}: {err}");
+    }
+    std::fs::write(d.join("counting.toml"), escape(32, s0_at(6.0), 40.0, "")).expect("written");
+    let o = rollcli(d, &["simulate", "counting.toml", "--lineage", ""]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("has no [rare] section"));
 }
 
 /// Drawn initial states: a replica whose first point is already above the level is split

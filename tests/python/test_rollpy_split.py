@@ -10,6 +10,7 @@ and rollpy.split one without [rare].
 
 from __future__ import annotations
 
+import json
 import subprocess
 from pathlib import Path
 
@@ -106,3 +107,51 @@ def test_sweep_refuses_a_rare_study_and_split_a_counting_one(study_file: Path) -
     counting = STUDY.split("[rare]")[0] + STUDY.split("kill = 4")[1]
     with pytest.raises(ValueError, match=r"no \[rare\] section"):
         rollpy.split(counting)
+
+
+def test_simulate_replays_a_path_from_its_lineage_as_the_cli_does(study_file: Path, cli_out: Path) -> None:
+    """rollpy.simulate(sample=..., lineage=...) on the first and last rows of paths.csv is
+    `rollcli simulate --sample --lineage`: the same report (metrics, params, lineage,
+    max_coordinate), and the row's capsize time to the bit (the replay redraws the same
+    Philox streams along the lineage's branch points)."""
+    paths = pd.read_csv(cli_out / "paths.csv", dtype={"lineage": str, "capsize_time": str})
+    assert len(paths) >= 2
+    for _, row in paths.iloc[[0, -1]].iterrows():
+        lineage = "" if pd.isna(row["lineage"]) else row["lineage"]
+        done = subprocess.run(
+            [str(find_rollcli()), "simulate", str(study_file), "--cell", str(row["cell"]), "--sample",
+             str(row["sample"]), "--lineage", lineage],
+            check=True, capture_output=True, text=True,
+        )
+        cli = json.loads(done.stdout)
+        sim = rollpy.simulate(study_file, cell=int(row["cell"]), sample=int(row["sample"]), lineage=lineage)
+        assert sim.metrics == cli["metrics"]
+        assert sim.params == cli["params"]
+        assert sim.lineage == cli["lineage"] == lineage
+        assert sim.inputs is None and cli["inputs"] is None
+        assert sim.max_coordinate == cli["max_coordinate"]
+        assert sim.metrics["capsized"] is True
+        assert sim.metrics["capsize_time"] == float(row["capsize_time"])
+        assert sim.trajectory is not None and sim.trajectory["t"][-1] == sim.metrics["capsize_time"]
+        bare = rollpy.simulate(study_file, cell=int(row["cell"]), sample=int(row["sample"]), lineage=lineage,
+                               record=False)
+        assert bare.trajectory is None and bare.metrics == sim.metrics
+
+
+def test_simulate_refuses_a_lineage_that_is_not_the_studys(study_file: Path) -> None:
+    roots = 4 * 24  # rare.runs x samples
+    with pytest.raises(ValueError, match=rf"sample = {roots}: the cell's runs have root samples 0 to {roots - 1}"):
+        rollpy.simulate(study_file, sample=roots, lineage="")
+    with pytest.raises(ValueError, match=r"lineage \"x\""):
+        rollpy.simulate(study_file, lineage="x")
+    with pytest.raises(ValueError, match=r'rare.method is "splitting": replay its paths with sample and lineage'):
+        rollpy.simulate(study_file, inputs=[0.0])
+    with pytest.raises(ValueError, match=r"lineage and inputs: give one"):
+        rollpy.simulate(study_file, lineage="", inputs=[0.0])
+    with pytest.raises(ValueError, match=r"set with lineage"):
+        rollpy.simulate(study_file, lineage="", set=["plant.beta=0.2"])
+    with pytest.raises(ValueError, match=r"cell = 9 "):
+        rollpy.simulate(study_file, cell=9, lineage="")
+    counting = STUDY.split("[rare]")[0] + STUDY.split("kill = 4")[1]
+    with pytest.raises(ValueError, match=r"no \[rare\] section"):
+        rollpy.simulate(counting, lineage="")

@@ -64,6 +64,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import rollpy
 from _rollcli import find_rollcli
 from scipy import integrate, special, stats
 
@@ -505,6 +506,41 @@ def test_the_replayed_path_is_the_oracles_linear_map(rice_run: tuple[Path, Path,
             assert (alpha[1:n_cap] <= 1.0).all() and alpha[n_cap] > 1.0
             t_cross = (n_cap - 1 + (1.0 - alpha[n_cap - 1]) / (alpha[n_cap] - alpha[n_cap - 1])) * DT
             assert abs(t_cross - metrics["capsize_time"]) < 1e-8
+
+
+def test_rollpy_replays_a_sample_from_its_inputs_as_the_cli_does(rice_run: tuple[Path, Path, float]) -> None:
+    """rollpy.simulate(inputs=...) on the last row of paths.csv, given the column's text
+    and its numbers, is `rollcli simulate --inputs`: the same report (metrics, params,
+    max_coordinate), the row's capsize time to the bit, and the trajectory the CLI writes
+    (the same doubles: the CSV's shortest round-trip decimals parse back to them)."""
+    study, out, _ = rice_run
+    row = read_csv(out / "paths.csv", dtype={"inputs": str, "capsize_time": str}).iloc[-1]
+    csv = out.parent / "replay_cli.csv"
+    done = subprocess.run(
+        [str(find_rollcli()), "simulate", str(study), "--cell", str(row["cell"]), "--inputs", row["inputs"],
+         "--csv", str(csv), "--every", "7"],
+        check=True, capture_output=True, text=True,
+    )
+    cli = json.loads(done.stdout)
+    numbers = [float(x) for x in row["inputs"].split()]
+    for inputs in (row["inputs"], numbers, np.array(numbers)):
+        sim = rollpy.simulate(study, cell=int(row["cell"]), inputs=inputs, every=7)
+        assert sim.metrics == cli["metrics"]
+        assert sim.params == cli["params"]
+        assert sim.inputs == cli["inputs"] == 3 * COMPONENTS
+        assert sim.lineage == cli["lineage"] == ""
+        assert sim.max_coordinate == cli["max_coordinate"]
+        assert sim.metrics["capsize_time"] == float(row["capsize_time"])
+        traj = pd.read_csv(csv)
+        assert sim.trajectory is not None
+        for name in ("t", "alpha", "rate", "u"):
+            assert np.array_equal(sim.trajectory[name], traj[name].to_numpy()), name
+    with pytest.raises(ValueError, match=r"3 numbers, and the study's sea has 96 inputs"):
+        rollpy.simulate(study, inputs=[0.0, 1.0, 2.0])
+    with pytest.raises(ValueError, match=r"inputs\[1\] is not a finite number"):
+        rollpy.simulate(study, inputs=[0.0, float("nan")] + [0.0] * 94)
+    with pytest.raises(ValueError, match=r'rare.method is "subset": replay its samples with inputs'):
+        rollpy.simulate(study, lineage="")
 
 
 # ---------------------------------------------------------------------------------------

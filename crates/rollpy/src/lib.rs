@@ -301,8 +301,13 @@ fn sweep<'py>(
 /// `trajectory` (dict of numpy arrays, every `every`-th point and the last; None unless
 /// `record`). With `set`, a what-if ([`rollcore::studyfile::what_if`]): the sample's grid
 /// point and draws, with only what is set changed.
+///
+/// With `lineage` (splitting) or `inputs` (subset simulation), a path of a `[rare]` study
+/// from its row of paths.csv ([`rollcore::replay_path`]); the report then also has
+/// `lineage`, `inputs` (their count) and `max_coordinate`.
 #[pyfunction]
-#[pyo3(signature = (config, label=None, *, cell=0, sample=0, record=true, every=None, set=Vec::new()))]
+#[pyo3(signature = (config, label=None, *, cell=0, sample=0, record=true, every=None, set=Vec::new(),
+    lineage=None, inputs=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -313,8 +318,23 @@ fn simulate<'py>(
     record: bool,
     every: Option<u64>,
     set: Vec<String>,
+    lineage: Option<String>,
+    inputs: Option<Vec<f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let base = config::load(py, config, label)?;
+    if every == Some(0) {
+        return Err(PyValueError::new_err("every must be at least 1"));
+    }
+    if lineage.is_some() || inputs.is_some() {
+        let path = PathRequest {
+            cell,
+            sample,
+            every,
+            lineage: lineage.as_deref(),
+            inputs: inputs.as_deref(),
+        };
+        return simulate_path(py, &base, path, record, &set);
+    }
     let index_error = |e: IndexError| match e {
         IndexError::Sample { .. } => PyValueError::new_err(format!("sample = {sample} {e}")),
         _ => PyValueError::new_err(format!("cell = {cell} {e}")),
@@ -338,9 +358,6 @@ fn simulate<'py>(
         (w.study, w.cell, w.params, w.point)
     };
     let gains = study.gain_sets()[study.cell(run_cell).gains].name.clone();
-    if every == Some(0) {
-        return Err(PyValueError::new_err("every must be at least 1"));
-    }
     let every = every.unwrap_or(study.spec().output.record_every);
     let study_ref = &study;
     let (metrics, trajectory) = py.detach(move || {
@@ -361,6 +378,16 @@ fn simulate<'py>(
         "cell": cell, "sample": sample, "gains": gains, "grid": grid, "set": set,
         "params": params, "metrics": metrics,
     });
+    simulation_dict(py, &report, trajectory.as_ref())
+}
+
+/// `simulate`'s result: `report` (JSON text) and `trajectory` (dict of numpy arrays, or
+/// None).
+fn simulation_dict<'py>(
+    py: Python<'py>,
+    report: &serde_json::Value,
+    trajectory: Option<&rollcore::Trajectory>,
+) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
     out.set_item("report", report.to_string())?;
     match trajectory {
@@ -377,6 +404,102 @@ fn simulate<'py>(
         None => out.set_item("trajectory", py.None())?,
     }
     Ok(out)
+}
+
+/// Which path of a `[rare]` study `simulate` replays.
+struct PathRequest<'a> {
+    cell: u64,
+    sample: u64,
+    every: Option<u64>,
+    lineage: Option<&'a str>,
+    inputs: Option<&'a [f64]>,
+}
+
+/// `simulate(lineage=...)` or `simulate(inputs=...)`: one path of a `[rare]` study, as
+/// `rollcli simulate --lineage` / `--inputs`, with the GIL released while it runs.
+fn simulate_path<'py>(
+    py: Python<'py>,
+    study: &rollcore::Study,
+    path: PathRequest<'_>,
+    record: bool,
+    set: &[String],
+) -> PyResult<Bound<'py, PyDict>> {
+    use rollcore::{PathChoice, RareMethod, ReplayError};
+    let PathRequest {
+        cell,
+        sample,
+        every,
+        lineage,
+        inputs,
+    } = path;
+    let what = if inputs.is_some() {
+        "inputs"
+    } else {
+        "lineage"
+    };
+    if lineage.is_some() && inputs.is_some() {
+        return Err(PyValueError::new_err(
+            "lineage and inputs: give one (lineage replays a path of splitting, inputs a sample of subset simulation)",
+        ));
+    }
+    if study.splitting().is_some() && !set.is_empty() {
+        return Err(PyValueError::new_err(format!(
+            "set with {what}: a path is that of the study as run; replay it as it was"
+        )));
+    }
+    let text = lineage.unwrap_or_default();
+    let choice = match inputs {
+        Some(z) => PathChoice::Inputs(z),
+        None => PathChoice::Lineage {
+            sample,
+            lineage: text,
+        },
+    };
+    let every = every.unwrap_or(study.spec().output.record_every);
+    let replayed = py
+        .detach(|| rollcore::replay_path(study, cell, choice, every))
+        .map_err(|e| {
+            PyValueError::new_err(match e {
+                ReplayError::NotRare => format!(
+                    "{what} replays a path of a rare-event study, and this study has no [rare] section"
+                ),
+                ReplayError::WrongMethod {
+                    method: RareMethod::Splitting,
+                } => "inputs replays a sample of subset simulation, and this study's rare.method is \"splitting\": replay its paths with sample and lineage".to_owned(),
+                ReplayError::WrongMethod {
+                    method: RareMethod::Subset,
+                } => "lineage replays a path of splitting, and this study's rare.method is \"subset\": replay its samples with inputs".to_owned(),
+                ReplayError::Cell(e) => format!("cell = {cell} {e}"),
+                ReplayError::NoSea => "inputs needs a sea of components".to_owned(),
+                ReplayError::NotFinite { index } => {
+                    format!("inputs[{index}] is not a finite number")
+                }
+                ReplayError::InputCount { given, expected } => format!(
+                    "inputs: {given} numbers, and the study's sea has {expected} inputs (the `inputs` column of paths)"
+                ),
+                ReplayError::Lineage(e) => format!("lineage {text:?}: {e}"),
+                ReplayError::Sample { sample, roots } => format!(
+                    "sample = {sample}: the cell's runs have root samples 0 to {} (rare.runs × samples)",
+                    roots - 1
+                ),
+            })
+        })?;
+    let gains = study.gain_sets()[study.cell(cell).gains].name.clone();
+    let grid: serde_json::Map<String, serde_json::Value> = study
+        .axes()
+        .iter()
+        .map(|a| a.key)
+        .zip(study.cell_values(&study.cell(cell)))
+        .map(|(k, v)| (k.to_owned(), v.into()))
+        .collect();
+    let end = replayed.end.max_coordinate;
+    let report = serde_json::json!({
+        "cell": cell, "sample": sample, "lineage": replayed.lineage.to_text(),
+        "inputs": replayed.inputs, "gains": gains, "grid": grid, "set": set,
+        "params": replayed.params, "metrics": replayed.metrics,
+        "max_coordinate": end.is_finite().then_some(end),
+    });
+    simulation_dict(py, &report, record.then_some(&replayed.trajectory))
 }
 
 /// [`run_batch`]'s per-sample inputs, in order, with the study key each one is: the study

@@ -48,25 +48,16 @@ pub fn run(a: SimulateArgs) -> Result<(), Failure> {
     let gains = study.gain_sets()[study.cell(cell).gains].name.clone();
     let every = a.every.unwrap_or(study.spec().output.record_every);
     let (metrics, trajectory) = record(study.kernel(), study.sim(), &params, every);
-    if let Some(path) = &a.csv {
-        write_trajectory_csv(path, &trajectory)?;
-    }
-    if let Some(path) = &a.mcap {
-        let run = RecordedRun {
-            cell: a.cell,
-            sample: a.sample,
-            gains: &gains,
-            axis_values: &point,
-            metrics: &metrics,
-            trajectory: &trajectory,
-        };
-        write_mcap(path, &[run])?;
-    }
+    let run = RecordedRun {
+        cell: a.cell,
+        sample: a.sample,
+        gains: &gains,
+        axis_values: &point,
+        metrics: &metrics,
+        trajectory: &trajectory,
+    };
     // The grid point that ran: the cell's gain set and axis values (with a what-if's).
-    let grid: serde_json::Map<String, serde_json::Value> = point
-        .iter()
-        .map(|&(k, v)| (k.to_owned(), v.into()))
-        .collect();
+    let grid = write_recording(&a, &run)?;
     let report = serde_json::json!({
         "cell": a.cell,
         "sample": a.sample,
@@ -87,123 +78,117 @@ pub fn run(a: SimulateArgs) -> Result<(), Failure> {
 /// of the cell's runs: run m's replicas are samples m N … m N + N − 1) and its branches;
 /// or `--inputs`: one sample of subset simulation, from its standard normal inputs.
 fn replay_path(a: &SimulateArgs, study: &rollcore::Study) -> Result<(), Failure> {
+    use rollcore::{PathChoice, RareMethod, ReplayError};
     let flag = if a.inputs.is_some() {
         "--inputs"
     } else {
         "--lineage"
     };
-    let Some(split) = study.splitting() else {
-        return Err(Failure::input(format!(
-            "{flag} replays a path of a rare-event study, and {} has no [rare] section",
-            a.study.config.display()
-        )));
-    };
-    if !a.study.set.is_empty() {
+    if study.splitting().is_some() && !a.study.set.is_empty() {
         return Err(Failure::input(format!(
             "--set with {flag}: a path is that of the study as run; replay it as it was"
         )));
     }
-    let method = split.method;
-    match (method, flag) {
-        (rollcore::RareMethod::Splitting, "--inputs") => {
-            return Err(Failure::input(
-                "--inputs replays a sample of subset simulation, and this study's rare.method is \"splitting\": replay its paths with --sample and --lineage",
-            ));
-        }
-        (rollcore::RareMethod::Subset, "--lineage") => {
-            return Err(Failure::input(
-                "--lineage replays a path of splitting, and this study's rare.method is \"subset\": replay its samples with --inputs",
-            ));
-        }
-        _ => {}
-    }
-    study
-        .check_cell(a.cell)
-        .map_err(|e| Failure::input(format!("--cell {} {e}", a.cell)))?;
-    let (lineage, sea, j) = if let Some(text) = &a.inputs {
-        let params = study.cell_samples_range(a.cell, 0..1).params[0];
-        let Some(map) = rollcore::subset::SeaInputs::new(study.sim(), &params) else {
-            return Err(Failure::input("--inputs needs a sea of components"));
-        };
-        let z = text
-            .split_whitespace()
-            .map(|w| {
-                w.parse::<f64>()
-                    .ok()
-                    .filter(|x| x.is_finite())
-                    .ok_or_else(|| {
-                        Failure::input(format!("--inputs: `{w}` is not a finite number"))
-                    })
-            })
-            .collect::<Result<Vec<f64>, Failure>>()?;
-        if z.len() != map.dimension() {
-            return Err(Failure::input(format!(
-                "--inputs: {} numbers, and the study's sea has {} inputs (the `inputs` column of paths.csv)",
-                z.len(),
-                map.dimension()
-            )));
-        }
-        (rollcore::Lineage::default(), Some((map.record(&z), z)), 0)
-    } else {
-        let text = a.lineage.as_deref().unwrap_or_default();
-        let lineage = rollcore::Lineage::parse(text)
-            .map_err(|e| Failure::input(format!("--lineage {text}: {e}")))?;
-        let roots = u64::from(split.runs) * split.replicas as u64;
-        if a.sample >= roots {
-            return Err(Failure::input(format!(
-                "--sample {}: the cell's runs have root samples 0 to {} (rare.runs × samples)",
-                a.sample,
-                roots - 1
-            )));
-        }
-        (lineage, None, a.sample as usize)
+    let z = match &a.inputs {
+        Some(text) => Some(
+            text.split_whitespace()
+                .map(|w| {
+                    w.parse::<f64>()
+                        .ok()
+                        .filter(|x| x.is_finite())
+                        .ok_or_else(|| {
+                            Failure::input(format!("--inputs: `{w}` is not a finite number"))
+                        })
+                })
+                .collect::<Result<Vec<f64>, Failure>>()?,
+        ),
+        None => None,
     };
-    let params = study.cell_samples_range(a.cell, j..j + 1).params[0];
+    let text = a.lineage.as_deref().unwrap_or_default();
+    let choice = match &z {
+        Some(z) => PathChoice::Inputs(z),
+        None => PathChoice::Lineage {
+            sample: a.sample,
+            lineage: text,
+        },
+    };
     let every = a.every.unwrap_or(study.spec().output.record_every);
-    let (metrics, end, trajectory) = rollcore::record_path(
-        study.sim(),
-        split.score,
-        &params,
-        &lineage,
-        sea.as_ref().map(|(r, _)| r.as_slice()),
-        every,
-    );
+    let path = rollcore::replay_path(study, a.cell, choice, every).map_err(|e| match e {
+        ReplayError::NotRare => Failure::input(format!(
+            "{flag} replays a path of a rare-event study, and {} has no [rare] section",
+            a.study.config.display()
+        )),
+        ReplayError::WrongMethod {
+            method: RareMethod::Splitting,
+        } => Failure::input(
+            "--inputs replays a sample of subset simulation, and this study's rare.method is \"splitting\": replay its paths with --sample and --lineage",
+        ),
+        ReplayError::WrongMethod {
+            method: RareMethod::Subset,
+        } => Failure::input(
+            "--lineage replays a path of splitting, and this study's rare.method is \"subset\": replay its samples with --inputs",
+        ),
+        ReplayError::Cell(e) => Failure::input(format!("--cell {} {e}", a.cell)),
+        ReplayError::NoSea => Failure::input("--inputs needs a sea of components"),
+        ReplayError::NotFinite { index } => {
+            Failure::input(format!("--inputs: number {index} is not finite"))
+        }
+        ReplayError::InputCount { given, expected } => Failure::input(format!(
+            "--inputs: {given} numbers, and the study's sea has {expected} inputs (the `inputs` column of paths.csv)"
+        )),
+        ReplayError::Lineage(e) => Failure::input(format!("--lineage {text}: {e}")),
+        ReplayError::Sample { sample, roots } => Failure::input(format!(
+            "--sample {sample}: the cell's runs have root samples 0 to {} (rare.runs × samples)",
+            roots - 1
+        )),
+    })?;
+    let (params, metrics, trajectory) = (path.params, path.metrics, path.trajectory);
     let gains = study.gain_sets()[study.cell(a.cell).gains].name.clone();
     let point = cell_axis_values(study, a.cell);
-    if let Some(path) = &a.csv {
-        write_trajectory_csv(path, &trajectory)?;
-    }
-    if let Some(path) = &a.mcap {
-        let run = RecordedRun {
-            cell: a.cell,
-            sample: a.sample,
-            gains: &gains,
-            axis_values: &point,
-            metrics: &metrics,
-            trajectory: &trajectory,
-        };
-        write_mcap(path, &[run])?;
-    }
-    let grid: serde_json::Map<String, serde_json::Value> = point
-        .iter()
-        .map(|&(k, v)| (k.to_owned(), v.into()))
-        .collect();
+    let run = RecordedRun {
+        cell: a.cell,
+        sample: a.sample,
+        gains: &gains,
+        axis_values: &point,
+        metrics: &metrics,
+        trajectory: &trajectory,
+    };
+    let grid = write_recording(a, &run)?;
     let report = serde_json::json!({
         "cell": a.cell,
         "sample": a.sample,
-        "lineage": lineage.to_text(),
-        "inputs": sea.as_ref().map(|(_, z)| z.len()),
+        "lineage": path.lineage.to_text(),
+        "inputs": path.inputs,
         "gains": gains,
         "grid": grid,
         "params": params,
         "metrics": metrics,
-        "max_coordinate": if end.max_coordinate.is_finite() { Some(end.max_coordinate) } else { None },
+        "max_coordinate": path.end.max_coordinate.is_finite().then_some(path.end.max_coordinate),
     });
     println!(
         "{}",
         serde_json::to_string_pretty(&report).context("cannot format the report")?
     );
     Ok(())
+}
+
+/// Writes the replayed run's trajectory where `--csv` and `--mcap` ask, and returns its
+/// grid point (axis name → value) for the printed report.
+fn write_recording(
+    a: &SimulateArgs,
+    run: &RecordedRun<'_>,
+) -> Result<serde_json::Map<String, serde_json::Value>, Failure> {
+    if let Some(path) = &a.csv {
+        write_trajectory_csv(path, run.trajectory)?;
+    }
+    if let Some(path) = &a.mcap {
+        write_mcap(path, std::slice::from_ref(run))?;
+    }
+    Ok(run
+        .axis_values
+        .iter()
+        .map(|&(k, v)| (k.to_owned(), v.into()))
+        .collect())
 }
 
 /// Writes a trajectory as CSV, atomically.

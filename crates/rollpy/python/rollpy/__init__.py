@@ -470,6 +470,14 @@ class Simulation:
         trajectory: every ``every``-th sample point as numpy arrays ``t``, ``alpha``,
             ``rate``, ``moment`` (the true wave moment), ``u_cmd``, ``u``, ``omega``,
             ``sign_a`` (float64) and ``saturated`` (bool); None with ``record=False``.
+        lineage: a replayed path of splitting (``simulate(lineage=...)``): its lineage
+            (``""`` for a root path); a sample of subset simulation: ``""``; None for a
+            plain replay.
+        inputs: a replayed sample of subset simulation: how many standard normal inputs
+            drove its sea; otherwise None.
+        max_coordinate: a replayed path of a ``[rare]`` study: the largest reaction
+            coordinate over its counted points (the ``score`` of paths.csv; None when no
+            point was counted); otherwise None.
     """
 
     cell: int
@@ -480,6 +488,9 @@ class Simulation:
     params: dict[str, Any]
     metrics: dict[str, Any]
     trajectory: Optional[dict[str, np.ndarray]]
+    lineage: Optional[str] = None
+    inputs: Optional[int] = None
+    max_coordinate: Optional[float] = None
 
     def trajectory_frame(self) -> "pandas.DataFrame":
         """The trajectory as a pandas DataFrame (needs pandas)."""
@@ -496,6 +507,8 @@ def simulate(
     record: bool = True,
     every: Optional[int] = None,
     set: Overrides = None,
+    lineage: Optional[str] = None,
+    inputs: Optional[Sequence[float]] = None,
 ) -> Simulation:
     """Replays sample ``sample`` of cell ``cell`` exactly, as ``rollcli simulate``.
 
@@ -503,6 +516,12 @@ def simulate(
     sample's draws, with only what is set changed; overrides that would draw other
     samples (``samples``, ``seed``, ``design``, ``basin``) or make a grid or a
     distribution are refused with a :class:`ConfigError`.
+
+    With ``lineage`` or ``inputs``, one path of a ``[rare]`` study from its row of the
+    ``paths`` table (:func:`split`, or paths.csv), as ``rollcli simulate --lineage`` /
+    ``--inputs``: a path of splitting is its root ``sample`` and its ``lineage``; a sample
+    of subset simulation is its standard normal ``inputs`` (the column's numbers, or its
+    text). The replay draws the same random numbers, so its metrics are the row's bits.
 
     Args:
         config: the study (a path, a TOML string or a dict).
@@ -512,9 +531,14 @@ def simulate(
         every: keep every n-th sample point (default: the study's output.record_every);
             the run's last point (its end, or the capsize crossing) is always kept.
         set: ``key=value`` overrides (see :data:`Overrides`).
+        lineage: splitting: the path's lineage (the ``lineage`` column).
+        inputs: subset simulation: the sample's inputs (the ``inputs`` column, as text
+            or numbers).
 
     Raises:
-        ConfigError: the study is invalid. ValueError: cell, sample or every out of range.
+        ConfigError: the study is invalid. ValueError: cell, sample or every out of range;
+        a lineage or inputs that are not the study's (no ``[rare]``, the other method, a
+        wrong count, a lineage that does not parse).
     """
     source, label = _source(config)
     for name, v in (("cell", cell), ("sample", sample)):
@@ -528,9 +552,20 @@ def simulate(
         if every < 1:
             raise ValueError(f"every = {every}: expected at least 1")
         every = int(every)
+    if lineage is not None and not isinstance(lineage, str):
+        raise TypeError(f"lineage must be a str or None, not {type(lineage).__name__}")
+    z: Optional[list[float]] = None
+    if inputs is not None:
+        if isinstance(inputs, str):
+            try:
+                z = [float(w) for w in inputs.split()]
+            except ValueError as e:
+                raise ValueError(f"inputs: {e}") from None
+        else:
+            z = [float(x) for x in np.asarray(inputs, dtype=np.float64).ravel()]
     out = _rollpy.simulate(
         source, label, cell=int(cell), sample=int(sample), record=bool(record), every=every,
-        set=_overrides(set),
+        set=_overrides(set), lineage=lineage, inputs=z,
     )
     report = json.loads(out["report"])
     return Simulation(
@@ -542,6 +577,9 @@ def simulate(
         params=report["params"],
         metrics=report["metrics"],
         trajectory=out["trajectory"],
+        lineage=report.get("lineage"),
+        inputs=report.get("inputs"),
+        max_coordinate=report.get("max_coordinate"),
     )
 
 

@@ -54,8 +54,10 @@ def simulate(
     record: bool = True,
     every: Optional[int] = None,
     set: list[str] = ...,
+    lineage: Optional[str] = None,
+    inputs: Optional[list[float]] = None,
 ) -> dict[str, Any]:
-    """Replays one sample: {"report": JSON, "trajectory": columns | None}."""
+    """Replays one sample, or one path of a [rare] study: {"report": JSON, "trajectory": columns | None}."""
 
 def run_batch(
     inputs: list[np.ndarray],
