@@ -62,8 +62,18 @@ fn count(model: &str, n: u64) -> (f64, f64) {
 /// within-run estimate agrees with the runs' spread within 30 % (the empirical variance of
 /// 200 skewed estimates has a relative standard error ≈ √((κ − 1)/200) ≈ 0.15 at
 /// kurtosis κ ≈ 5; 2 of those).
+///
+/// Interval coverage by repetition: each model's 200 runs make 20 groups of 10, and each
+/// group's 95 % Student-t interval, widened by the count's own standard error
+/// (t₉ √(s² + se_bf²): the reference p is itself estimated, its se_bf 0.3–0.4 of a group's
+/// s), must cover the count's p in at least 32 of the 40 groups. A true coverage of 90 %
+/// (a mean of 10 runs whose estimates have a skewness of about 0.5) meets that with
+/// probability 0.96 (binomial, as the splitting test), so a failure means intervals that
+/// are too narrow or an estimate that is biased. (At this seed 38 of 40 cover.)
 #[test]
 fn subset_simulation_agrees_with_a_brute_force_count() {
+    let t9 = 2.262_157_162_798_205;
+    let (mut covered, mut groups) = (0, 0);
     for model in ["random_amplitude", "random_phase"] {
         let (p_bf, se_bf) = count(model, 40_000);
         assert!((0.005..0.05).contains(&p_bf), "{model}: {p_bf}");
@@ -85,6 +95,15 @@ fn subset_simulation_agrees_with_a_brute_force_count() {
         );
         let tol = 4.0 * (se_bf * se_bf + m.se_between * m.se_between).sqrt();
         assert!((m.p - p_bf).abs() <= tol, "{model}: {} vs {p_bf}", m.p);
+        let est: Vec<f64> = c.runs.iter().map(|r| r.estimate).collect();
+        for g in est.chunks_exact(10) {
+            let mean = g.iter().sum::<f64>() / 10.0;
+            let var = g.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / 9.0 / 10.0;
+            groups += 1;
+            if (mean - p_bf).abs() <= t9 * (var + se_bf * se_bf).sqrt() {
+                covered += 1;
+            }
+        }
         assert!(
             (m.se_within / m.se_between - 1.0).abs() < 0.3,
             "{model}: within {} vs between {}",
@@ -104,6 +123,12 @@ fn subset_simulation_agrees_with_a_brute_force_count() {
             "{model}: no move accepted"
         );
     }
+    println!("coverage: {covered} of {groups} groups of 10 runs");
+    assert_eq!(groups, 40);
+    assert!(
+        covered >= 32,
+        "{covered} of {groups} groups cover the count's p"
+    );
 }
 
 /// The inputs' map has the sweep's law: over 4000 standard normal input vectors the
