@@ -112,18 +112,30 @@ def test_sweep_refuses_a_rare_study_and_split_a_counting_one(study_file: Path) -
 def test_simulate_replays_a_path_from_its_lineage_as_the_cli_does(study_file: Path, cli_out: Path) -> None:
     """rollpy.simulate(sample=..., lineage=...) on the first and last rows of paths.csv is
     `rollcli simulate --sample --lineage`: the same report (metrics, params, lineage,
-    max_coordinate), and the row's capsize time to the bit (the replay redraws the same
-    Philox streams along the lineage's branch points)."""
+    max_coordinate), the row's capsize time to the bit (the replay redraws the same
+    Philox streams along the lineage's branch points), and the trajectory the CLI writes
+    with --csv, every point's doubles (the CSV's shortest round-trip decimals)."""
     paths = pd.read_csv(cli_out / "paths.csv", dtype={"lineage": str, "capsize_time": str})
     assert len(paths) >= 2
-    for _, row in paths.iloc[[0, -1]].iterrows():
+    assert paths["lineage"].notna().any(), "a split path among the rows replayed"
+    rows = [0, int(np.flatnonzero(paths["lineage"].notna().to_numpy())[-1]), len(paths) - 1]
+    for k, (_, row) in enumerate(paths.iloc[rows].iterrows()):
         lineage = "" if pd.isna(row["lineage"]) else row["lineage"]
+        csv = cli_out.parent / f"lineage_replay{k}.csv"
         done = subprocess.run(
             [str(find_rollcli()), "simulate", str(study_file), "--cell", str(row["cell"]), "--sample",
-             str(row["sample"]), "--lineage", lineage],
+             str(row["sample"]), "--lineage", lineage, "--csv", str(csv), "--every", "3"],
             check=True, capture_output=True, text=True,
         )
         cli = json.loads(done.stdout)
+        # pandas 3 parses decimals correctly rounded by default (and deprecates the option).
+        exact = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+        traj = pd.read_csv(csv, **exact)
+        every3 = rollpy.simulate(study_file, cell=int(row["cell"]), sample=int(row["sample"]), lineage=lineage,
+                                 every=3)
+        assert every3.trajectory is not None and len(traj) > 10
+        for name in traj.columns:
+            np.testing.assert_array_equal(np.asarray(every3.trajectory[name]), traj[name].to_numpy(), err_msg=name)
         sim = rollpy.simulate(study_file, cell=int(row["cell"]), sample=int(row["sample"]), lineage=lineage)
         assert sim.metrics == cli["metrics"]
         assert sim.params == cli["params"]

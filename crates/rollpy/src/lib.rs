@@ -342,13 +342,7 @@ fn simulate<'py>(
     base.sample_at(cell, sample).map_err(index_error)?;
     let (study, run_cell, params, point) = if set.is_empty() {
         let params = base.sample_at(cell, sample).map_err(index_error)?;
-        let c = base.cell(cell);
-        let point: Vec<(&str, f64)> = base
-            .axes()
-            .iter()
-            .map(|a| a.key)
-            .zip(base.cell_values(&c))
-            .collect();
+        let point = grid_point(&base, cell);
         (base, cell, params, point)
     } else {
         let w = rollcore::studyfile::what_if(&base, cell, sample, &set).map_err(|(arg, m)| {
@@ -404,6 +398,16 @@ fn simulation_dict<'py>(
         None => out.set_item("trajectory", py.None())?,
     }
     Ok(out)
+}
+
+/// The grid point of `cell`: each axis's dotted key with the cell's value.
+fn grid_point(study: &Study, cell: u64) -> Vec<(&'static str, f64)> {
+    study
+        .axes()
+        .iter()
+        .map(|a| a.key)
+        .zip(study.cell_values(&study.cell(cell)))
+        .collect()
 }
 
 /// Which path of a `[rare]` study `simulate` replays.
@@ -485,11 +489,8 @@ fn simulate_path<'py>(
             })
         })?;
     let gains = study.gain_sets()[study.cell(cell).gains].name.clone();
-    let grid: serde_json::Map<String, serde_json::Value> = study
-        .axes()
-        .iter()
-        .map(|a| a.key)
-        .zip(study.cell_values(&study.cell(cell)))
+    let grid: serde_json::Map<String, serde_json::Value> = grid_point(study, cell)
+        .into_iter()
         .map(|(k, v)| (k.to_owned(), v.into()))
         .collect();
     let end = replayed.end.max_coordinate;

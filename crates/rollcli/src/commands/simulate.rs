@@ -48,16 +48,8 @@ pub fn run(a: SimulateArgs) -> Result<(), Failure> {
     let gains = study.gain_sets()[study.cell(cell).gains].name.clone();
     let every = a.every.unwrap_or(study.spec().output.record_every);
     let (metrics, trajectory) = record(study.kernel(), study.sim(), &params, every);
-    let run = RecordedRun {
-        cell: a.cell,
-        sample: a.sample,
-        gains: &gains,
-        axis_values: &point,
-        metrics: &metrics,
-        trajectory: &trajectory,
-    };
     // The grid point that ran: the cell's gain set and axis values (with a what-if's).
-    let grid = write_recording(&a, &run)?;
+    let grid = write_recording(&a, &gains, &point, &metrics, &trajectory)?;
     let report = serde_json::json!({
         "cell": a.cell,
         "sample": a.sample,
@@ -145,15 +137,7 @@ fn replay_path(a: &SimulateArgs, study: &rollcore::Study) -> Result<(), Failure>
     let (params, metrics, trajectory) = (path.params, path.metrics, path.trajectory);
     let gains = study.gain_sets()[study.cell(a.cell).gains].name.clone();
     let point = cell_axis_values(study, a.cell);
-    let run = RecordedRun {
-        cell: a.cell,
-        sample: a.sample,
-        gains: &gains,
-        axis_values: &point,
-        metrics: &metrics,
-        trajectory: &trajectory,
-    };
-    let grid = write_recording(a, &run)?;
+    let grid = write_recording(a, &gains, &point, &metrics, &trajectory)?;
     let report = serde_json::json!({
         "cell": a.cell,
         "sample": a.sample,
@@ -172,20 +156,31 @@ fn replay_path(a: &SimulateArgs, study: &rollcore::Study) -> Result<(), Failure>
     Ok(())
 }
 
-/// Writes the replayed run's trajectory where `--csv` and `--mcap` ask, and returns its
-/// grid point (axis name → value) for the printed report.
+/// Writes the replayed run (`--cell`, `--sample`) of gain set `gains` at grid point
+/// `point` where `--csv` and `--mcap` ask, and returns the grid point (axis name → value)
+/// for the printed report.
 fn write_recording(
     a: &SimulateArgs,
-    run: &RecordedRun<'_>,
+    gains: &str,
+    point: &[(&str, f64)],
+    metrics: &rollcore::SampleMetrics,
+    trajectory: &rollcore::Trajectory,
 ) -> Result<serde_json::Map<String, serde_json::Value>, Failure> {
     if let Some(path) = &a.csv {
-        write_trajectory_csv(path, run.trajectory)?;
+        write_trajectory_csv(path, trajectory)?;
     }
     if let Some(path) = &a.mcap {
-        write_mcap(path, std::slice::from_ref(run))?;
+        let run = RecordedRun {
+            cell: a.cell,
+            sample: a.sample,
+            gains,
+            axis_values: point,
+            metrics,
+            trajectory,
+        };
+        write_mcap(path, &[run])?;
     }
-    Ok(run
-        .axis_values
+    Ok(point
         .iter()
         .map(|&(k, v)| (k.to_owned(), v.into()))
         .collect())
