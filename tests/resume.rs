@@ -355,3 +355,262 @@ fn a_sweep_killed_while_moving_its_finished_tables_into_place_resumes_to_the_sam
     same_files(&d.join("done"), &killed);
     assert!(killed.join("run.json").exists() && !killed.join(".rollcli/partial").exists());
 }
+
+/// A `[rare]` study of three cells: the escape equation (β = 0.1, stabilizer off) under
+/// white noise at barriers ΔU/kT = 5, 6, 7 (`cells` noise levels from there on), by
+/// splitting with N = 16, k = 3 and `runs` runs per cell.
+fn rare_study(cells: usize, runs: u32) -> String {
+    let s0: Vec<String> = (0..cells)
+        .map(|i| {
+            format!(
+                "{:?}",
+                0.1 / (6.0 * std::f64::consts::PI * (5.0 + i as f64))
+            )
+        })
+        .collect();
+    format!(
+        "seed = 11\nsamples = 16\n[sim]\ndt = 0.05\nduration = 40.0\n[plant]\nbeta = 0.1\n\
+         [wave]\nspectrum = \"white_noise\"\ns0 = [{}]\n\
+         [actuator]\nmass = 15.0\narm = 3.0\neccentricity = 1.0\nomega_max = 50.0\n\
+         [initial]\nalpha = 0.0\n\
+         [[gains]]\nname = \"off\"\nk1 = 0.0\nk2 = 0.0\nlaw = \"off\"\n\
+         [rare]\nruns = {runs}\nblock = 1\nkill = 3\n",
+        s0.join(", ")
+    )
+}
+
+/// A subset-simulation study of three cells: the escape equation in a Gaussian-amplitude
+/// JONSWAP sea of 16 components at three significant amplitudes.
+fn subset_study() -> String {
+    "seed = 5\nsamples = 40\n[sim]\ndt = 0.04\nduration = 60.0\n[plant]\nbeta = 0.1\n\
+     [wave]\nspectrum = \"jonswap\"\nmodel = \"random_amplitude\"\ncomponents = 16\n\
+     amplitude = [0.07, 0.08, 0.09]\nomega = 0.9\n\
+     [actuator]\nmass = 15.0\narm = 3.0\neccentricity = 1.0\nomega_max = 10.0\n\
+     [initial]\nalpha = 0.0\n\
+     [[gains]]\nname = \"off\"\nk1 = 0.0\nk2 = 0.0\nlaw = \"off\"\n\
+     [rare]\nmethod = \"subset\"\nruns = 4\nblock = 2\np0 = 0.25\n"
+        .to_string()
+}
+
+fn run_json(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("run.json")).expect("run.json"))
+        .expect("run.json parses")
+}
+
+/// Every file that `whole`'s run.json lists has the same bytes in `other`, and `other`'s
+/// run.json lists the same files with the same hashes.
+fn same_rare_files(whole: &Path, other: &Path) {
+    let (w, o) = (run_json(whole), run_json(other));
+    assert_eq!(w["files"], o["files"], "the files' sizes and hashes");
+    let files = w["files"].as_array().expect("files");
+    assert!(files.len() >= 10, "{files:?}");
+    for f in files {
+        let name = f["name"].as_str().expect("name");
+        let (x, y) = (
+            std::fs::read(whole.join(name)),
+            std::fs::read(other.join(name)),
+        );
+        assert!(
+            x.is_ok() && x.as_ref().ok() == y.as_ref().ok(),
+            "{name} differs between {} and {}",
+            whole.display(),
+            other.display()
+        );
+    }
+    for k in ["capsized", "sample_steps", "cells", "config_hash"] {
+        assert_eq!(w[k], o[k], "run.json {k}");
+    }
+}
+
+/// The cells of a table's rows (its first column).
+fn cells_of(path: &Path) -> Vec<u64> {
+    let (_, rows) = crate::support::read_csv(path);
+    rows.iter().map(|r| r[0].parse().expect("a cell")).collect()
+}
+
+/// The shards of a `[rare]` study (one thread each) merge into exactly the files of one
+/// run of it (two threads): the four tables, their Parquet copies, the column dictionary
+/// and trajectories.mcap, whose capsizing paths merge replays from paths.csv.
+fn rare_shards_merge_into_the_files_of_one_run(text: &str) {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    write_config(d, text);
+    let sweep = |out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "study.toml",
+            "--quiet",
+            "--trajectories",
+            "-o",
+            out,
+        ];
+        args.extend(extra);
+        ok(&rollcli(d, &args));
+    };
+    sweep("whole", &["--threads", "2"]);
+    sweep("part0", &["--threads", "1", "--shard", "0/2"]);
+    sweep("part1", &["--threads", "1", "--shard", "1/2"]);
+    // shard_cells(3, k, 2): cells 0..1 and 1..3.
+    assert_eq!(cells_of(&d.join("part0/summary.csv")), vec![0]);
+    assert_eq!(cells_of(&d.join("part1/summary.csv")), vec![1, 2]);
+    assert_eq!(run_json(&d.join("part1"))["shard"]["first_cell"], 1);
+    let mut with_paths = cells_of(&d.join("whole/paths.csv"));
+    with_paths.dedup();
+    assert_eq!(with_paths, vec![0, 1, 2], "every cell has a capsizing path");
+    ok(&rollcli(
+        d,
+        &["merge", "part1", "part0", "-o", "merged", "--quiet"],
+    ));
+    same_rare_files(&d.join("whole"), &d.join("merged"));
+    assert_eq!(run_json(&d.join("merged"))["shard"]["count"], 1);
+    // A part whose table changed after its run is refused, naming it.
+    let runs = d.join("part0/runs.csv");
+    let mut bytes = std::fs::read(&runs).expect("runs.csv");
+    let last = bytes.len() - 2;
+    bytes[last] = if bytes[last] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&runs, bytes).expect("changed");
+    let o = rollcli(d, &["merge", "part0", "part1", "-o", "bad", "--quiet"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("damaged part") && err.contains("runs.csv"),
+        "{err}"
+    );
+    assert!(!d.join("bad/run.json").exists());
+}
+
+#[test]
+fn splitting_shards_merge_into_exactly_the_files_of_one_run() {
+    rare_shards_merge_into_the_files_of_one_run(&rare_study(3, 4));
+}
+
+#[test]
+fn subset_simulation_shards_merge_into_exactly_the_files_of_one_run() {
+    rare_shards_merge_into_the_files_of_one_run(&subset_study());
+}
+
+/// kill -9 of a `[rare]` sweep once its first cell is saved leaves a checkpoint; `--resume`
+/// computes only the cells not saved (run.json's `cells_computed`) and writes the files of
+/// an uninterrupted run. The kill waits for the checkpoint file, not for a time.
+#[test]
+fn a_killed_rare_sweep_resumes_computing_only_the_cells_not_saved() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    let cells = 6;
+    write_config(d, &rare_study(cells, 8));
+    ok(&rollcli(
+        d,
+        &[
+            "sweep",
+            "study.toml",
+            "--quiet",
+            "--trajectories",
+            "-o",
+            "whole",
+        ],
+    ));
+    let partial = d.join("killed/.rollcli/partial");
+    let saved = |p: &Path| -> usize {
+        std::fs::read_dir(p).map_or(0, |r| {
+            r.filter_map(Result::ok)
+                .filter(|e| {
+                    let n = e.file_name().to_string_lossy().into_owned();
+                    n.starts_with("cell-") && n.ends_with(".cbor")
+                })
+                .count()
+        })
+    };
+    // Until a kill lands between the first saved cell and the end (a run that finished
+    // first is started over): at most five tries.
+    let mut landed = false;
+    for _ in 0..5 {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_rollcli"))
+            .current_dir(d)
+            .args(["sweep", "study.toml", "--quiet", "--trajectories"])
+            .args(["-o", "killed", "--force", "--threads", "1"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("rollcli starts");
+        while saved(&partial) == 0 && child.try_wait().expect("wait").is_none() {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let _ = child.kill();
+        let _ = child.wait();
+        if !d.join("killed/run.json").exists() && saved(&partial) > 0 {
+            landed = true;
+            break;
+        }
+    }
+    assert!(landed, "no kill landed inside the sweep in five tries");
+    let kept = saved(&partial);
+    assert!(kept < cells, "{kept} cells saved");
+    // Without --resume the checkpoint is neither used nor lost.
+    let o = rollcli(
+        d,
+        &[
+            "sweep",
+            "study.toml",
+            "--quiet",
+            "--trajectories",
+            "-o",
+            "killed",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+    // Another shard's resume is refused.
+    let o = rollcli(
+        d,
+        &[
+            "sweep",
+            "study.toml",
+            "--quiet",
+            "--trajectories",
+            "-o",
+            "killed",
+            "--resume",
+            "--shard",
+            "0/2",
+        ],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("shard 0/1"), "{err}");
+    assert_eq!(saved(&partial), kept);
+    ok(&rollcli(
+        d,
+        &[
+            "sweep",
+            "study.toml",
+            "--quiet",
+            "--trajectories",
+            "-o",
+            "killed",
+            "--resume",
+            "--threads",
+            "2",
+        ],
+    ));
+    same_rare_files(&d.join("whole"), &d.join("killed"));
+    let info = run_json(&d.join("killed"));
+    assert_eq!(info["resumed"], true);
+    assert_eq!(info["cells_computed"], (cells - kept) as u64);
+    assert!(
+        !partial.exists(),
+        "the checkpoint is removed when the sweep is done"
+    );
+    // A resume of the finished sweep has nothing to do and succeeds.
+    ok(&rollcli(
+        d,
+        &[
+            "sweep",
+            "study.toml",
+            "--quiet",
+            "--trajectories",
+            "-o",
+            "killed",
+            "--resume",
+        ],
+    ));
+}

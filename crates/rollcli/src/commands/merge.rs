@@ -1,11 +1,12 @@
 //! `rollcli merge`: combines the output directories of `rollcli sweep --shard K/N` into
-//! exactly the files one run of the whole study writes.
+//! exactly the files one run of the whole study writes (a `[rare]` study's too).
 
 use std::collections::BTreeMap;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use rollcore::columns::rare_tables;
 use rollcore::{FileRecord, RunInfo, ShardInfo, Study};
 
 use crate::cli::MergeArgs;
@@ -136,13 +137,22 @@ pub fn run(a: &MergeArgs) -> Result<(), Failure> {
         )));
     }
     let ordered: Vec<&Part> = by_index.values().copied().collect();
-    let tables: Vec<&str> = ["summary.csv", "samples.csv"]
-        .into_iter()
-        .filter(|t| first.info.outputs.iter().any(|o| o == t))
-        .collect();
-    if !tables.contains(&"summary.csv") {
+    let rare = study.splitting().is_some();
+    let tables: Vec<&str> = if rare {
+        RARE_TABLES.to_vec()
+    } else {
+        ["summary.csv", "samples.csv"]
+            .into_iter()
+            .filter(|t| first.info.outputs.iter().any(|o| o == t))
+            .collect()
+    };
+    if let Some(t) = tables
+        .iter()
+        .find(|t| !first.info.outputs.iter().any(|o| o == *t))
+        .or_else(|| (!tables.contains(&"summary.csv")).then_some(&"summary.csv"))
+    {
         return Err(Failure::input(format!(
-            "{}: run.json lists no summary.csv",
+            "{}: run.json lists no {t}",
             first.dir.display()
         )));
     }
@@ -157,6 +167,9 @@ pub fn run(a: &MergeArgs) -> Result<(), Failure> {
     }
     // Held to the end: the lock of the output directory.
     let _dir = claim_output(a, &first.info.outputs)?;
+    if rare {
+        return merge_rare(a, &study, &infos, &ordered);
+    }
     let mut files = Vec::new();
     for table in &tables {
         let path = out.join(table);
@@ -196,6 +209,87 @@ pub fn run(a: &MergeArgs) -> Result<(), Failure> {
     info.diverged = totals.diverged;
     let wall: f64 = infos.iter().map(|p| p.info.wall_seconds).sum();
     info.timed(wall, study.sample_steps());
+    info.threads = first.info.threads;
+    info.isa = first.info.isa.clone();
+    info.outputs = first.info.outputs.clone();
+    info.cells_computed = 0;
+    info.samples_computed = 0;
+    info.files = files;
+    write_run(&out.join("run.json"), &info)?;
+    if !a.quiet {
+        eprintln!(
+            "merged {n} parts ({} cells) into {}",
+            study.n_cells(),
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// The tables of a rare-event study, as `rollcli sweep` writes them.
+const RARE_TABLES: [&str; 4] = ["summary.csv", "runs.csv", "levels.csv", "paths.csv"];
+
+/// Writes the merged files of a rare-event study's parts (checked, in cell order) into
+/// `a.output`: each table's rows in order, its Parquet copy and the column dictionary,
+/// each cell's first capsizing path replayed into trajectories.mcap (the paths a whole
+/// run records), and run.json last, with the parts' counts summed.
+fn merge_rare(
+    a: &MergeArgs,
+    study: &Study,
+    infos: &[Part],
+    ordered: &[&Part],
+) -> Result<(), Failure> {
+    let out = &a.output;
+    let first = ordered[0];
+    let columns = rare_tables(study, &[]);
+    let mut files = Vec::new();
+    for name in &first.info.outputs {
+        let path = out.join(name);
+        let stem = name.rsplit_once('.').map_or(name.as_str(), |(s, _)| s);
+        let table = columns.iter().find(|t| t.name == stem);
+        match (table, name.ends_with(".csv"), name.ends_with(".parquet")) {
+            (Some(_), true, _) => concat_tables(ordered, name, &path)?,
+            (Some(t), _, true) => crate::output::parquet::write_table(
+                &out.join(format!("{stem}.csv")),
+                &path,
+                &t.columns,
+            )?,
+            _ if name == "columns.json" => {
+                crate::output::parquet::write_rare_dictionary(study, &path)?;
+            }
+            _ if name == "trajectories.mcap" => {
+                let capsizes =
+                    crate::commands::rare::capsizes_from_paths(study, &out.join("paths.csv"))?;
+                crate::commands::rare::write_capsizes(&path, study, &capsizes)?;
+            }
+            _ => {
+                return Err(Failure::input(format!(
+                    "{}: run.json lists {name}, which no [rare] sweep writes",
+                    first.dir.display()
+                )));
+            }
+        }
+        files.push(file_record(&path)?);
+    }
+    let n = first.shard.count;
+    let mut info = RunInfo::new(
+        "rollcli",
+        env!("CARGO_PKG_VERSION"),
+        study,
+        0,
+        study.n_cells(),
+    );
+    info.config_path = Some(format!("merged from {n} parts"));
+    info.shard = Some(ShardInfo {
+        index: 0,
+        count: 1,
+        first_cell: 0,
+        end_cell: study.n_cells(),
+    });
+    info.capsized = infos.iter().map(|p| p.info.capsized).sum();
+    info.sample_steps = infos.iter().map(|p| p.info.sample_steps).sum();
+    let wall: f64 = infos.iter().map(|p| p.info.wall_seconds).sum();
+    info.timed(wall, info.sample_steps);
     info.threads = first.info.threads;
     info.isa = first.info.isa.clone();
     info.outputs = first.info.outputs.clone();
@@ -253,11 +347,26 @@ fn check_part(study: &Study, p: &Part, tables: &[&str]) -> Result<(), Failure> {
         verify_run(&p.dir, &p.info, false).map_err(damaged)?;
     }
     let n = cells.end - cells.start;
+    let rare = study.splitting();
+    let rare_headers = rare.map(|_| rare_tables(study, &[]));
     for table in tables {
-        let (header, rows) = if *table == "summary.csv" {
-            (summary_header(study), n)
-        } else {
-            (samples_header(study), n * study.samples_per_cell())
+        // The header, and the rows when they are known in advance (a rare-event study's
+        // levels and paths vary).
+        let (header, rows): (Vec<String>, Option<u64>) = match (&rare_headers, rare) {
+            (Some(t), Some(split)) => {
+                let t = t
+                    .iter()
+                    .find(|t| format!("{}.csv", t.name) == *table)
+                    .ok_or_else(|| damaged(format!("{table} is not a table of a [rare] study")))?;
+                let rows = match t.name {
+                    "summary" => Some(n),
+                    "runs" => Some(n * u64::from(split.runs)),
+                    _ => None,
+                };
+                (t.columns.iter().map(|c| c.name.clone()).collect(), rows)
+            }
+            _ if *table == "summary.csv" => (summary_header(study), Some(n)),
+            _ => (samples_header(study), Some(n * study.samples_per_cell())),
         };
         let path = p.dir.join(table);
         let mut r = csv::Reader::from_path(&path)
@@ -276,10 +385,24 @@ fn check_part(study: &Study, p: &Part, tables: &[&str]) -> Result<(), Failure> {
         }
         let mut count = 0u64;
         for rec in r.records() {
-            rec.map_err(|e| damaged(format!("{}: {e}", path.display())))?;
+            let rec = rec.map_err(|e| damaged(format!("{}: {e}", path.display())))?;
+            if rare.is_some() {
+                // Every row of a rare-event table leads with its cell.
+                let cell = rec.get(0).and_then(|c| c.parse::<u64>().ok());
+                if !cell.is_some_and(|c| cells.contains(&c)) {
+                    return Err(damaged(format!(
+                        "{} row {}: cell {} is not one of the shard's cells {}..{}",
+                        path.display(),
+                        count + 1,
+                        rec.get(0).unwrap_or_default(),
+                        cells.start,
+                        cells.end
+                    )));
+                }
+            }
             count += 1;
         }
-        if count != rows {
+        if let Some(rows) = rows.filter(|&r| r != count) {
             return Err(damaged(format!(
                 "{} has {count} rows, its shard {rows}",
                 path.display()

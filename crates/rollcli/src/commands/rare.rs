@@ -1,5 +1,7 @@
 //! `rollcli sweep` on a study with `[rare]`: each cell's capsize probability by adaptive
-//! multilevel splitting ([`rollcore::splitting`]), cells and runs in parallel.
+//! multilevel splitting ([`rollcore::splitting`]) or subset simulation
+//! ([`rollcore::subset`]), cells and runs in parallel; with `--shard K/N`, only the cells
+//! of that shard, which `rollcli merge` joins into the files of the whole study.
 //!
 //! Writes, each file atomically:
 //! - `summary.csv`: one row per cell, the grid point, the estimate with its 95 %
@@ -10,18 +12,27 @@
 //!   sample and lineage that `rollcli simulate --sample S --lineage L` replays;
 //! - with `--trajectories`, `trajectories.mcap`: one capsizing path per cell;
 //! - `run.json` last, with every file's size and SHA-256: a directory with it is whole.
+//!
+//! While it runs, each finished cell is saved to `DIR/.rollcli/partial/` (its runs in
+//! CBOR, exact to the bit), so that `--resume` after a crash or a signal computes only the
+//! cells not saved; every cell's numbers depend only on (seed, cell, run, lineage), so the
+//! files are the bytes of an uninterrupted run.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use anyhow::Context;
+use std::io::Read;
+use std::path::Path;
+
+use anyhow::{Context, anyhow};
 use rayon::prelude::*;
 use rollcore::columns::{RareTable, rare_tables};
-use rollcore::splitting::{SplittingCell, SplittingSettings, run_cell_until};
-use rollcore::subset::SeaInputs;
-use rollcore::{FileRecord, Isa, RunInfo, Study, record_path};
+use rollcore::splitting::{CellStop, SplittingCell, SplittingSettings, run_cell_until};
+use rollcore::{FileRecord, Isa, PathChoice, RunInfo, ShardInfo, Study, replay_path};
+use serde::{Deserialize, Serialize};
 
+use crate::checkpoint;
 use crate::cli::SweepArgs;
-use crate::commands::sweep::output_dir;
+use crate::commands::sweep::{output_dir, shard_cells};
 use crate::failure::Failure;
 use crate::outdir::{self, Kind, OutDir, hash_file};
 use crate::output::csv::field;
@@ -30,23 +41,15 @@ use crate::output::mcap::{RecordedRun, cell_axis_values, write_mcap};
 use crate::output::write_atomically;
 use crate::signals::Signals;
 
-/// Runs the splitting sweep of `study` (which has `[rare]` settings `split`).
+/// Runs the rare-event sweep of `study` (which has `[rare]` settings `split`): the cells
+/// of the shard, those a checkpoint holds read back (`--resume`), each cell saved to the
+/// checkpoint as it finishes, the outputs written when all are done.
 pub fn run(
     a: SweepArgs,
     study: Study,
     split: SplittingSettings,
     signals: &Signals,
 ) -> Result<(), Failure> {
-    if a.resume {
-        return Err(Failure::input(
-            "--resume with [rare]: a splitting sweep has no checkpoints; run it again (its results are the same bits)",
-        ));
-    }
-    if a.shard.is_some() {
-        return Err(Failure::input(
-            "--shard with [rare]: split a splitting sweep by cells with --set on the grid's axes instead",
-        ));
-    }
     if a.samples {
         return Err(Failure::input(
             "--samples with [rare]: a splitting sweep writes runs.csv, levels.csv and paths.csv instead of samples.csv",
@@ -67,20 +70,61 @@ pub fn run(
         "paths.parquet",
         "columns.json",
     ];
-    if a.trajectories || study.spec().output.trajectories {
+    let trajectories = a.trajectories || study.spec().output.trajectories;
+    if trajectories {
         files.push("trajectories.mcap");
     }
     files.push("run.json");
+    let (k, n) = a.shard.unwrap_or((0, 1));
+    let range = shard_cells(study.n_cells(), k, n);
+    let want = RareState {
+        config_hash: study.config_hash(),
+        shard: (k, n),
+        trajectories,
+    };
+    let partial = checkpoint::partial_dir(&out);
+    let mut saved: Vec<SplittingCell> = Vec::new();
     if a.force {
+        // Start over: the checkpoint and every file rollcli wrote here go.
+        if partial.exists() {
+            std::fs::remove_dir_all(&partial)
+                .with_context(|| format!("cannot remove {}", partial.display()))?;
+        }
         // run.json first: a kill in between leaves no run.json beside other files.
         dir.remove("run.json")?;
         for f in dir.files(None) {
             dir.remove(&f)?;
         }
+    } else if partial.exists() {
+        if !a.resume {
+            return Err(Failure::input(format!(
+                "{} holds an interrupted sweep; pass --resume to finish it or --force to start over",
+                out.display()
+            )));
+        }
+        saved = read_checkpoint(&partial, &want, &split, range.clone()).map_err(|why| {
+            Failure::input(format!(
+                "{} holds a checkpoint that cannot be resumed: {why}; pass --force to start over",
+                out.display()
+            ))
+        })?;
     } else if let Some(f) = files
         .iter()
         .find(|f| dir.owns(f).is_some() && dir.join(f).exists())
     {
+        if a.resume && dir.owns("run.json").is_some() && dir.join("run.json").exists() {
+            let mut outputs = files.clone();
+            outputs.retain(|f| *f != "run.json");
+            already_complete(&out, &want, &outputs)?;
+            if !a.quiet {
+                eprintln!(
+                    "{} already holds this sweep, complete ({} cells); nothing to do",
+                    out.display(),
+                    range.end - range.start
+                );
+            }
+            return Ok(());
+        }
         return Err(Failure::input(format!(
             "{} holds a finished splitting sweep ({f}); pass --force to run it again",
             out.display()
@@ -89,31 +133,64 @@ pub fn run(
     for f in &files {
         dir.claim(f, Kind::Run)?;
     }
+    if saved.is_empty() {
+        std::fs::create_dir_all(&partial)
+            .with_context(|| format!("cannot create {}", partial.display()))?;
+        write_atomically(&partial.join(STATE), |w| {
+            serde_json::to_writer(&mut *w, &want)?;
+            Ok(())
+        })?;
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.map_or(0, usize::from))
         .build()
         .context("cannot start the worker threads")?;
     let isa = a.isa.unwrap_or_else(Isa::detect);
-    let total = study.n_cells() * u64::from(split.runs);
+    let todo: Vec<u64> = range
+        .clone()
+        .filter(|c| !saved.iter().any(|s| s.cell == *c))
+        .collect();
+    let total = (range.end - range.start) * u64::from(split.runs);
     let bar = crate::progress::count_bar(total, "runs", a.quiet);
-    let done = AtomicU64::new(0);
+    let done = AtomicU64::new(saved.len() as u64 * u64::from(split.runs));
     let started = std::time::Instant::now();
-    let cells: Vec<SplittingCell> = pool.install(|| {
-        (0..study.n_cells())
-            .into_par_iter()
-            .map(|c| {
+    let computed: Vec<SplittingCell> = pool.install(|| {
+        todo.into_par_iter()
+            .map(|c| -> anyhow::Result<SplittingCell> {
                 let tick = |_: &_| {
                     bar.set_position(done.fetch_add(1, Ordering::Relaxed) + 1);
                 };
-                run_cell_until(&study, &split, c, isa, &tick, Some(signals.flag()))
+                let cell = run_cell_until(&study, &split, c, isa, &tick, Some(signals.flag()));
+                // A cancelled cell is not an answer: it is computed again on resume.
+                if cell.summary.stop != CellStop::Cancelled {
+                    save_cell(&partial, &cell)?;
+                }
+                Ok(cell)
             })
-            .collect()
-    });
+            .collect::<anyhow::Result<Vec<_>>>()
+    })?;
     bar.finish_and_clear();
     if signals.raised() {
-        // Nothing was written: the claimed names stay free.
-        return Err(Failure::Interrupted(signals.signal()));
+        // The outputs' names stay free; the finished cells are in the checkpoint.
+        let kept = saved.len()
+            + computed
+                .iter()
+                .filter(|c| c.summary.stop != CellStop::Cancelled)
+                .count();
+        let sig = signals.signal();
+        eprintln!(
+            "stopped by {}; {kept} of {} cells are kept. Resume with the same command and --resume",
+            crate::signals::name(sig),
+            range.end - range.start
+        );
+        return Err(Failure::Interrupted(sig));
     }
+    let resumed_cells = saved.len() as u64;
+    let computed_steps: u64 = computed.iter().map(|c| c.summary.sample_steps).sum();
+    let computed_paths: u64 = computed.iter().map(|c| c.summary.paths).sum();
+    let mut cells = saved;
+    cells.extend(computed);
+    cells.sort_by_key(|c| c.cell);
     for t in rare_tables(&study, &cells) {
         let csv = dir.join(&format!("{}.csv", t.name));
         write_table(&csv, &t)?;
@@ -125,17 +202,27 @@ pub fn run(
     }
     crate::output::parquet::write_rare_dictionary(&study, &dir.join("columns.json"))?;
     if files.contains(&"trajectories.mcap") {
-        write_capsizes(&dir.join("trajectories.mcap"), &study, &split, &cells)?;
+        write_capsizes(
+            &dir.join("trajectories.mcap"),
+            &study,
+            &first_capsizes(&cells),
+        )?;
     }
     let wall = started.elapsed().as_secs_f64();
     let mut info = RunInfo::new(
         "rollcli",
         env!("CARGO_PKG_VERSION"),
         &study,
-        0,
-        study.n_cells(),
+        range.start,
+        range.end,
     );
     info.config_path = Some(a.study.config.display().to_string());
+    info.shard = Some(ShardInfo {
+        index: k,
+        count: n,
+        first_cell: range.start,
+        end_cell: range.end,
+    });
     info.capsized = cells
         .iter()
         .flat_map(|c| &c.runs)
@@ -143,8 +230,10 @@ pub fn run(
         .sum();
     let steps: u64 = cells.iter().map(|c| c.summary.sample_steps).sum();
     info.sample_steps = steps as f64;
-    info.samples_computed = cells.iter().map(|c| c.summary.paths).sum();
-    info.timed(wall, steps as f64);
+    info.resumed = resumed_cells > 0;
+    info.cells_computed = range.end - range.start - resumed_cells;
+    info.samples_computed = computed_paths;
+    info.timed(wall, computed_steps as f64);
     info.threads = pool.current_num_threads();
     info.isa = isa.name().to_string();
     let mut records = Vec::new();
@@ -159,8 +248,129 @@ pub fn run(
     info.outputs = records.iter().map(|f| f.name.clone()).collect();
     info.files = records;
     write_run(&dir.join("run.json"), &info)?;
+    std::fs::remove_dir_all(&partial)
+        .with_context(|| format!("cannot remove {}", partial.display()))?;
     drop(dir);
     Ok(())
+}
+
+/// The checkpoint's description of its sweep, `DIR/.rollcli/partial/rare.json`; each
+/// finished cell is `cell-C.cbor` beside it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RareState {
+    /// Hash of the resolved study.
+    config_hash: String,
+    /// The shard (index, count).
+    shard: (u64, u64),
+    /// Whether trajectories.mcap is written.
+    trajectories: bool,
+}
+
+/// The name of a `[rare]` sweep's checkpoint description.
+const STATE: &str = "rare.json";
+
+/// The largest checkpoint file read (a cell's runs are a few kilobytes to megabytes).
+const MAX_CHECKPOINT: u64 = 1 << 30;
+
+/// Saves a finished cell into the checkpoint, atomically: a kill leaves it whole or absent.
+fn save_cell(partial: &Path, cell: &SplittingCell) -> anyhow::Result<()> {
+    let path = partial.join(format!("cell-{}.cbor", cell.cell));
+    write_atomically(&path, |w| {
+        ciborium::into_writer(cell, &mut *w)
+            .map_err(|e| anyhow!("cannot write {}: {e}", path.display()))
+    })
+}
+
+/// Reads the checkpoint in `partial`: it must be of this sweep (`want`), and every saved
+/// cell one of the shard's, finished, with the study's runs. Returns the cells, in order,
+/// or why the checkpoint cannot be used.
+fn read_checkpoint(
+    partial: &Path,
+    want: &RareState,
+    split: &SplittingSettings,
+    range: std::ops::Range<u64>,
+) -> Result<Vec<SplittingCell>, String> {
+    let state_path = partial.join(STATE);
+    let text = std::fs::File::open(&state_path)
+        .and_then(|f| {
+            let mut t = String::new();
+            f.take(1 << 16).read_to_string(&mut t).map(|_| t)
+        })
+        .map_err(|e| {
+            format!(
+                "cannot read {} ({e}): it is not the checkpoint of a [rare] sweep",
+                state_path.display()
+            )
+        })?;
+    let got: RareState = serde_json::from_str(&text)
+        .map_err(|e| format!("{} is not a checkpoint: {e}", state_path.display()))?;
+    if got.config_hash != want.config_hash {
+        return Err(format!(
+            "it is of a different study (config hash {} there, {} here): resume with the study and --set options it was started with",
+            got.config_hash, want.config_hash
+        ));
+    }
+    if got.shard != want.shard {
+        return Err(format!(
+            "it is of shard {}/{}, not {}/{}: resume it with --shard {}/{}",
+            got.shard.0, got.shard.1, want.shard.0, want.shard.1, got.shard.0, got.shard.1
+        ));
+    }
+    if got.trajectories != want.trajectories {
+        return Err(format!(
+            "it was started {} trajectories.mcap: resume it with the same outputs (--trajectories)",
+            if got.trajectories { "with" } else { "without" }
+        ));
+    }
+    let mut cells = Vec::new();
+    for c in range {
+        let path = partial.join(format!("cell-{c}.cbor"));
+        let file = match std::fs::File::open(&path) {
+            Ok(f) => f,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(format!("cannot read {}: {e}", path.display())),
+        };
+        let cell: SplittingCell = ciborium::from_reader(file.take(MAX_CHECKPOINT))
+            .map_err(|e| format!("{} is damaged: {e}", path.display()))?;
+        if cell.cell != c
+            || cell.summary.stop == CellStop::Cancelled
+            || cell.runs.is_empty()
+            || cell.runs.len() > split.runs as usize
+        {
+            return Err(format!(
+                "{} is not a finished cell {c} of this study",
+                path.display()
+            ));
+        }
+        cells.push(cell);
+    }
+    Ok(cells)
+}
+
+/// `--resume` of a finished `[rare]` sweep: a success when its run.json is this sweep's
+/// (`want`, the files `outputs`) and its files are those run.json describes.
+fn already_complete(out: &Path, want: &RareState, outputs: &[&str]) -> Result<(), Failure> {
+    let path = out.join("run.json");
+    let info: RunInfo = std::fs::read(&path)
+        .map_err(anyhow::Error::from)
+        .and_then(|b| serde_json::from_slice(&b).map_err(anyhow::Error::from))
+        .map_err(|e| {
+            Failure::input(format!(
+                "{}: not a run.json ({e}); pass --force to compute the sweep again",
+                path.display()
+            ))
+        })?;
+    let shard = info.shard.map(|s| (s.index, s.count));
+    if info.config_hash != want.config_hash || shard != Some(want.shard) || info.outputs != outputs
+    {
+        return Err(Failure::input(format!(
+            "{} holds a finished sweep, but not this one (another study, shard or set of files); pass --force to replace it or -o to choose another directory",
+            out.display()
+        )));
+    }
+    outdir::verify_run(out, &info, false)
+        .map_err(|why| Failure::input(format!("{why}; pass --force to compute the sweep again")))
 }
 
 /// Writes table `t` to `path` as CSV (shortest round-trip numbers, an empty field for
@@ -177,40 +387,127 @@ fn write_table(path: &std::path::Path, t: &RareTable) -> anyhow::Result<()> {
     })
 }
 
-/// One capsizing path per cell (the first of the first run that has one), replayed and
-/// recorded.
-fn write_capsizes(
-    path: &std::path::Path,
-    study: &Study,
-    split: &SplittingSettings,
-    cells: &[SplittingCell],
-) -> anyhow::Result<()> {
-    let every = study.spec().output.record_every;
-    let mut recorded = Vec::new();
-    for cell in cells {
-        let Some(e) = cell.runs.iter().find_map(|r| r.events.first()) else {
-            continue;
+/// A capsizing path to record: its cell, root sample, and lineage (splitting) or inputs
+/// (subset simulation), as a row of paths.csv gives them.
+pub struct Capsize {
+    /// The cell.
+    pub cell: u64,
+    /// The root sample (0 for subset simulation).
+    pub sample: u64,
+    /// The lineage's text (splitting).
+    pub lineage: String,
+    /// The standard normal inputs (subset simulation).
+    pub inputs: Vec<f64>,
+}
+
+/// Each cell's first capsizing path: the first of the first run that has one (the first
+/// row of the cell in paths.csv).
+fn first_capsizes(cells: &[SplittingCell]) -> Vec<Capsize> {
+    cells
+        .iter()
+        .filter_map(|c| {
+            let e = c.runs.iter().find_map(|r| r.events.first())?;
+            Some(Capsize {
+                cell: c.cell,
+                sample: u64::from(e.sample),
+                lineage: e.lineage.to_text(),
+                inputs: e.inputs.clone(),
+            })
+        })
+        .collect()
+}
+
+/// Each cell's first capsizing path read back from a paths.csv (whose rows are in cell
+/// order), so that `rollcli merge` records the paths a whole run records.
+pub fn capsizes_from_paths(study: &Study, paths: &Path) -> anyhow::Result<Vec<Capsize>> {
+    let damaged = |why: String| anyhow!("{}: {why}", paths.display());
+    let mut r = csv::Reader::from_path(paths)
+        .with_context(|| format!("cannot read {}", paths.display()))?;
+    let header = r.headers().map_err(|e| damaged(e.to_string()))?.clone();
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let cell_at = col("cell").ok_or_else(|| damaged("no column `cell`".into()))?;
+    let (sample_at, lineage_at, inputs_at) = (col("sample"), col("lineage"), col("inputs"));
+    let subset = study
+        .splitting()
+        .is_some_and(|s| s.method == rollcore::RareMethod::Subset);
+    let mut out: Vec<Capsize> = Vec::new();
+    for (i, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| damaged(e.to_string()))?;
+        let field = |at: Option<usize>, name: &str| {
+            at.and_then(|j| rec.get(j))
+                .ok_or_else(|| damaged(format!("row {}: no `{name}`", i + 1)))
         };
-        let j = e.sample as usize;
-        let params = study.cell_samples_range(cell.cell, j..j + 1).params[0];
-        let sea = (!e.inputs.is_empty())
-            .then(|| SeaInputs::new(study.sim(), &params).map(|s| s.record(&e.inputs)))
-            .flatten();
-        let (metrics, _, trajectory) = record_path(
-            study.sim(),
-            split.score,
-            &params,
-            &e.lineage,
-            sea.as_deref(),
-            every,
-        );
+        let cell: u64 = field(Some(cell_at), "cell")?
+            .parse()
+            .map_err(|_| damaged(format!("row {}: `cell` is not a cell index", i + 1)))?;
+        match out.last().map(|c| c.cell) {
+            Some(last) if last > cell => {
+                return Err(damaged(format!(
+                    "row {}: the cells are out of order",
+                    i + 1
+                )));
+            }
+            Some(last) if last == cell => continue,
+            _ => {}
+        }
+        let capsize = if subset {
+            let inputs = field(inputs_at, "inputs")?
+                .split_whitespace()
+                .map(|w| w.parse::<f64>())
+                .collect::<Result<Vec<f64>, _>>()
+                .map_err(|_| damaged(format!("row {}: `inputs` are not numbers", i + 1)))?;
+            Capsize {
+                cell,
+                sample: 0,
+                lineage: String::new(),
+                inputs,
+            }
+        } else {
+            Capsize {
+                cell,
+                sample: field(sample_at, "sample")?
+                    .parse()
+                    .map_err(|_| damaged(format!("row {}: `sample` is not a sample", i + 1)))?,
+                lineage: field(lineage_at, "lineage")?.to_owned(),
+                inputs: Vec::new(),
+            }
+        };
+        out.push(capsize);
+    }
+    Ok(out)
+}
+
+/// Replays each capsizing path of `capsizes` ([`rollcore::replay_path`], as `rollcli
+/// simulate` does) and records them, one per cell, into the MCAP file `path`.
+pub fn write_capsizes(path: &Path, study: &Study, capsizes: &[Capsize]) -> anyhow::Result<()> {
+    let every = study.spec().output.record_every;
+    let subset = study
+        .splitting()
+        .is_some_and(|s| s.method == rollcore::RareMethod::Subset);
+    let mut recorded = Vec::new();
+    for c in capsizes {
+        let choice = if subset {
+            PathChoice::Inputs(&c.inputs)
+        } else {
+            PathChoice::Lineage {
+                sample: c.sample,
+                lineage: &c.lineage,
+            }
+        };
+        let replayed = replay_path(study, c.cell, choice, every).map_err(|e| {
+            anyhow!(
+                "cell {}: its capsizing path (sample {}) does not replay: {e:?}",
+                c.cell,
+                c.sample
+            )
+        })?;
         recorded.push((
-            cell.cell,
-            u64::from(e.sample),
-            study.gain_sets()[study.cell(cell.cell).gains].name.clone(),
-            cell_axis_values(study, cell.cell),
-            metrics,
-            trajectory,
+            c.cell,
+            c.sample,
+            study.gain_sets()[study.cell(c.cell).gains].name.clone(),
+            cell_axis_values(study, c.cell),
+            replayed.metrics,
+            replayed.trajectory,
         ));
     }
     let runs: Vec<RecordedRun<'_>> = recorded
