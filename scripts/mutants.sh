@@ -6,9 +6,10 @@
 #
 # The tests run against each mutant are rollcore's unit and doc tests and the integration
 # tests (`tests/`, run as rollcli's test target), built with the dev profile, which is
-# optimised (the oracles integrate millions of steps). rollcore has about 2 000 mutants, each a
-# rebuild plus the suite: the whole run takes many CPU hours, so it runs in shards that
-# add up to the whole:
+# optimised (the oracles integrate millions of steps). rollcore has 6 463 mutants
+# (`cargo mutants --list --package rollcore`), each a rebuild of rollcore's test targets
+# (about 16 min on 2 cores) plus the suite: the whole run takes thousands of CPU hours,
+# so it runs in shards that add up to the whole:
 #
 #   MUTANTS_SHARD=0/40 bash scripts/mutants.sh      # one fortieth, round-robin
 #   MUTANTS_FILE='crates/rollcore/src/results/stats.rs' bash scripts/mutants.sh
@@ -16,8 +17,8 @@
 # Environment: MUTANTS_SHARD (k/n, default all), MUTANTS_FILE (a glob, default all of
 # rollcore), MUTANTS_JOBS (parallel builds, default 1: each build already uses every
 # core), MUTANTS_OUT (default target/mutants), MUTANTS_TIMEOUT (seconds per test run,
-# default 600), MUTANTS_IN_PLACE=1 (mutate this checkout, restored after each mutant,
-# instead of a copy). Results: $MUTANTS_OUT/mutants.out/
+# default 1800, three times the suite), MUTANTS_IN_PLACE=1 (mutate this checkout,
+# restored after each mutant, instead of a copy). Results: $MUTANTS_OUT/mutants.out/
 # (caught.txt, missed.txt, unviable.txt, timeout.txt, outcomes.json). The script prints
 # the four counts and exits 1 when a missed mutant is not listed as equivalent.
 set -euo pipefail
@@ -29,10 +30,10 @@ fi
 
 out="${MUTANTS_OUT:-target/mutants}"
 mkdir -p "$out"
-# The integration tests take about 80 s on 2 cores: the timeout is set, not derived from
+# The integration tests take about 9 min on 2 cores: the timeout is set, not derived from
 # a baseline that cargo-mutants runs on rollcore's unit tests alone.
 args=(--package rollcore --test-package rollcore,rollcli
-  --timeout "${MUTANTS_TIMEOUT:-600}" --build-timeout 1800 --output "$out")
+  --timeout "${MUTANTS_TIMEOUT:-1800}" --build-timeout 1800 --output "$out")
 if [ "${MUTANTS_IN_PLACE:-0}" = 1 ]; then
   # Mutates this checkout (restored after each mutant) and keeps its target directory
   # warm; use it in a checkout of its own. One mutant at a time.

@@ -614,3 +614,71 @@ fn a_killed_rare_sweep_resumes_computing_only_the_cells_not_saved() {
         ],
     ));
 }
+
+/// SIGINT to a `[rare]` sweep once its first cell is saved: exit 130, the checkpoint
+/// kept, and the printed resume command (with every option that shapes the output), run
+/// as printed by a shell, finishes it to the files of an uninterrupted run.
+#[test]
+fn a_signalled_rare_sweep_prints_its_resume_command_and_resumes_as_printed() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let d = dir.path();
+    write_config(d, &rare_study(6, 8));
+    let shaping = ["--set", "rare.kill=3", "--trajectories", "--shard", "1/2"];
+    let mut args = vec!["sweep", "study.toml", "--quiet", "-o", "whole"];
+    args.extend(shaping);
+    ok(&rollcli(d, &args));
+    let partial = d.join("my out/.rollcli/partial");
+    let child = Command::new(env!("CARGO_BIN_EXE_rollcli"))
+        .current_dir(d)
+        .args(["sweep", "study.toml", "-o", "my out", "--threads", "1"])
+        .args(shaping)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("rollcli starts");
+    // Shard 1/2 of 6 cells is cells 3..6: the first saved is cell 3.
+    let first = partial.join("cell-3.cbor");
+    let mut child = child;
+    while !first.exists() && child.try_wait().expect("wait").is_none() {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill -INT");
+    assert!(sent.success());
+    let o = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(
+        first.exists() && !d.join("my out/summary.csv").exists(),
+        "{err}"
+    );
+    let line = err
+        .lines()
+        .find(|l| l.trim_start().starts_with("rollcli sweep"))
+        .unwrap_or_else(|| panic!("no resume command in:\n{err}"))
+        .trim()
+        .to_string();
+    assert_eq!(
+        line,
+        "rollcli sweep study.toml -o 'my out' --set rare.kill=3 --trajectories --shard 1/2 --resume"
+    );
+    let bin = d.join("bin");
+    std::fs::create_dir(&bin).expect("bin");
+    std::os::unix::fs::symlink(env!("CARGO_BIN_EXE_rollcli"), bin.join("rollcli")).expect("link");
+    let path = format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    ok(&Command::new("sh")
+        .current_dir(d)
+        .env("PATH", path)
+        .arg("-c")
+        .arg(format!("{line} --quiet"))
+        .output()
+        .expect("sh"));
+    same_rare_files(&d.join("whole"), &d.join("my out"));
+    assert_eq!(run_json(&d.join("my out"))["resumed"], true);
+}

@@ -146,9 +146,10 @@ pub fn run(
         .build()
         .context("cannot start the worker threads")?;
     let isa = a.isa.unwrap_or_else(Isa::detect);
+    // `saved` is in cell order.
     let todo: Vec<u64> = range
         .clone()
-        .filter(|c| !saved.iter().any(|s| s.cell == *c))
+        .filter(|c| saved.binary_search_by_key(c, |s| s.cell).is_err())
         .collect();
     let total = (range.end - range.start) * u64::from(split.runs);
     let bar = crate::progress::count_bar(total, "runs", a.quiet);
@@ -179,9 +180,10 @@ pub fn run(
                 .count();
         let sig = signals.signal();
         eprintln!(
-            "stopped by {}; {kept} of {} cells are kept. Resume with the same command and --resume",
+            "stopped by {}; {kept} of {} cells are kept. Resume with:\n  {}",
             crate::signals::name(sig),
-            range.end - range.start
+            range.end - range.start,
+            crate::commands::sweep::resume_command(&a, &out)
         );
         return Err(Failure::Interrupted(sig));
     }

@@ -148,15 +148,15 @@ fn run_files(plan: &Plan) -> Vec<&'static str> {
     f
 }
 
-/// The options of this sweep that shape its output, as `rollcli sweep` arguments.
-fn shaping_args(plan: &Plan) -> Vec<String> {
-    let a = &plan.args;
+/// The options of sweep `a` into `out` that shape its output, as `rollcli sweep`
+/// arguments.
+fn shaping_args(a: &SweepArgs, out: &Path) -> Vec<String> {
     let mut v = vec![
         "rollcli".to_string(),
         "sweep".into(),
         a.study.config.display().to_string(),
         "-o".into(),
-        plan.out.display().to_string(),
+        out.display().to_string(),
     ];
     for s in &a.study.set {
         v.push("--set".into());
@@ -175,9 +175,10 @@ fn shaping_args(plan: &Plan) -> Vec<String> {
     v
 }
 
-/// The command that resumes this sweep, ready to paste into a shell.
-fn resume_command(plan: &Plan) -> String {
-    let mut v: Vec<String> = shaping_args(plan).iter().map(|a| quote(a)).collect();
+/// The command that resumes sweep `a` into `out` (a plain or a `[rare]` one), ready to
+/// paste into a shell.
+pub fn resume_command(a: &SweepArgs, out: &Path) -> String {
+    let mut v: Vec<String> = shaping_args(a, out).iter().map(|a| quote(a)).collect();
     v.push("--resume".into());
     v.join(" ")
 }
@@ -626,7 +627,7 @@ fn interrupted(plan: &Plan, signals: &Signals, when: &str) -> Failure {
     eprintln!(
         "stopped by {} {when}; the finished work is kept. Resume with:\n  {}",
         crate::signals::name(sig),
-        resume_command(plan)
+        resume_command(&plan.args, &plan.out)
     );
     Failure::Interrupted(sig)
 }
