@@ -14,6 +14,9 @@
 //! total would vary with the jitter, and the record would be a scale mixture of normals
 //! with too heavy a tail.) Its ensemble spectrum is S averaged over each bin.
 
+use std::cell::RefCell;
+use std::rc::Rc;
+
 use crate::model::sea::{SeaState, Spectrum, simpson};
 use crate::model::wave::RegularWave;
 use crate::rng::{Purpose, Stream};
@@ -25,14 +28,51 @@ const BAND_INTERVALS: u32 = 4096;
 /// The variance v_i = ∫_bin S dω of each of the sea's N equal bins of its band, by
 /// composite Simpson in each bin (the bin holding ω_p split there, where JONSWAP's σ
 /// jumps), scaled so that Σ v_i = m0 to round-off.
+///
+/// The shape depends on ω/ω_p only, so the bins' shares v_i / m0 depend on the spectrum
+/// and N only: they are computed on the unit band (ω_p = 1) and the last ones are kept
+/// per thread, so a sweep whose samples draw ω_p and A_s pays one quadrature per thread
+/// rather than one per sample.
 pub fn bin_variances(sea: &SeaState) -> Vec<f64> {
-    let (lo, hi) = sea.band();
+    /// The spectrum, N and the unit band's shares of the last call on this thread.
+    type KeptShares = (Spectrum, u32, Rc<[f64]>);
+    thread_local! {
+        static LAST: RefCell<Option<KeptShares>> = const { RefCell::new(None) };
+    }
     let n = sea.components.max(1);
+    let shares = LAST.with(|last| {
+        let mut last = last.borrow_mut();
+        match &*last {
+            Some((spectrum, components, shares))
+                if *spectrum == sea.spectrum && *components == n =>
+            {
+                Rc::clone(shares)
+            }
+            _ => {
+                let shares = unit_bin_shares(sea.spectrum, n);
+                *last = Some((sea.spectrum, n, Rc::clone(&shares)));
+                shares
+            }
+        }
+    });
+    let m0 = sea.variance();
+    shares.iter().map(|r| m0 * r).collect()
+}
+
+/// The shares ∫_bin shape / ∫_band shape of the N equal bins of the unit band (ω_p = 1),
+/// by composite Simpson with at least [`BAND_INTERVALS`] intervals over the band.
+fn unit_bin_shares(spectrum: Spectrum, n: u32) -> Rc<[f64]> {
+    let unit = SeaState {
+        spectrum,
+        significant_amplitude: 2.0,
+        peak_omega: 1.0,
+        components: n,
+        ramp_time: 0.0,
+    };
+    let (lo, hi) = unit.band();
     let width = (hi - lo) / f64::from(n);
     let per_bin = 2 * BAND_INTERVALS.div_ceil(2 * n).max(1) as usize;
-    let p = sea.peak_omega;
-    let spectrum: Spectrum = sea.spectrum;
-    let f = |w: f64| spectrum.shape(w, p);
+    let f = |x: f64| spectrum.shape(x, 1.0);
     let raw: Vec<f64> = (0..n)
         .map(|i| {
             let a = lo + f64::from(i) * width;
@@ -41,16 +81,15 @@ pub fn bin_variances(sea: &SeaState) -> Vec<f64> {
             } else {
                 lo + f64::from(i + 1) * width
             };
-            if a < p && p < b {
-                simpson(f, a, p, per_bin) + simpson(f, p, b, per_bin)
+            if a < 1.0 && 1.0 < b {
+                simpson(f, a, 1.0, per_bin) + simpson(f, 1.0, b, per_bin)
             } else {
                 simpson(f, a, b, per_bin)
             }
         })
         .collect();
     let total = raw.iter().sum::<f64>();
-    let m0 = sea.variance();
-    raw.iter().map(|r| m0 * (r / total)).collect()
+    raw.iter().map(|r| r / total).collect()
 }
 
 /// The components of one sample's record: frequencies and phases from `phases` (as the

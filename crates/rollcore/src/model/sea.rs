@@ -20,6 +20,8 @@
 //! renormalised there, so a realised record has variance m0 = (A_s/2)² exactly in
 //! expectation.
 
+use std::cell::Cell;
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::{ParamError, check_above};
@@ -111,6 +113,33 @@ impl Spectrum {
                 pm * gamma.powf((-0.5 * d * d).exp())
             }
         }
+    }
+
+    /// ∫ shape(x, 1) dx over the unit band [`BAND_LO`, `BAND_HI`]: the normalising
+    /// integral of a sea with ω_p = 1.
+    ///
+    /// The shape depends on ω/ω_p only, so a sea's integral over its band
+    /// [`BAND_LO` ω_p, `BAND_HI` ω_p] is ω_p times this one (substitute ω = ω_p x): one
+    /// quadrature per spectrum, not per sea state. Composite Simpson with
+    /// [`QUADRATURE_INTERVALS`] intervals on [`BAND_LO`, 1] and on [1, `BAND_HI`]
+    /// (JONSWAP's σ jumps at the peak), a relative error below 10⁻¹¹. The last value is
+    /// kept per thread: a sweep whose samples draw ω_p and A_s computes it once per
+    /// thread, rather than 2 × 4097 evaluations of the shape (a `powf` and two `exp`
+    /// each) per sample.
+    pub(crate) fn unit_band_integral(self) -> f64 {
+        thread_local! {
+            static LAST: Cell<Option<(Spectrum, f64)>> = const { Cell::new(None) };
+        }
+        LAST.with(|last| match last.get() {
+            Some((spectrum, integral)) if spectrum == self => integral,
+            _ => {
+                let f = |x: f64| self.shape(x, 1.0);
+                let integral = simpson(f, BAND_LO, 1.0, QUADRATURE_INTERVALS)
+                    + simpson(f, 1.0, BAND_HI, QUADRATURE_INTERVALS);
+                last.set(Some((self, integral)));
+                integral
+            }
+        })
     }
 }
 
@@ -282,10 +311,10 @@ impl SeaState {
     /// The spectrum S(ω), zero outside [`band`](Self::band), normalised so that
     /// ∫_band S dω = (A_s/2)² = m0.
     ///
-    /// The normalising integral is computed by composite Simpson quadrature (4096
-    /// intervals either side of ω_p, where JONSWAP's σ jumps) on every call, a relative
-    /// error below 10⁻¹¹: a reference, not for a hot loop ([`realize`](Self::realize)
-    /// computes it once).
+    /// The normalising integral is ω_p times the unit band's (the shape depends on ω/ω_p
+    /// only), which is computed by composite Simpson quadrature (4096 intervals either
+    /// side of the peak, where JONSWAP's σ jumps; a relative error below 10⁻¹¹) once per
+    /// spectrum and thread.
     pub fn density(&self, omega: f64) -> f64 {
         self.density_with(omega, self.normalisation())
     }
@@ -405,13 +434,10 @@ impl SeaState {
         self.variance() / self.shape_integral()
     }
 
-    /// ∫_band shape dω by composite Simpson on [lo, ω_p] and [ω_p, hi] separately (the
-    /// JONSWAP σ jump at ω_p breaks the smoothness Simpson's order needs).
+    /// ∫_band shape dω = ω_p ∫_unit band shape(x, 1) dx
+    /// ([`Spectrum::unit_band_integral`]).
     fn shape_integral(&self) -> f64 {
-        let (lo, hi) = self.band();
-        let p = self.peak_omega;
-        let f = |w: f64| self.spectrum.shape(w, p);
-        simpson(f, lo, p, QUADRATURE_INTERVALS) + simpson(f, p, hi, QUADRATURE_INTERVALS)
+        self.peak_omega * self.spectrum.unit_band_integral()
     }
 
     fn density_with(&self, omega: f64, norm: f64) -> f64 {
@@ -463,7 +489,7 @@ impl<L: Lane> SeaLanes<L> {
     fn sum(&self) -> L {
         self.rotors
             .iter()
-            .fold(L::splat(0.0), |s, r| s + r.unramped_moment())
+            .fold(L::splat(0.0), |s, r| r.add_unramped_moment(s))
     }
 
     /// Advances every rotor by half a step and sums the components there (one pass).
@@ -472,7 +498,7 @@ impl<L: Lane> SeaLanes<L> {
         let mut s = L::splat(0.0);
         for r in &mut self.rotors {
             r.advance_half_step();
-            s += r.unramped_moment();
+            s = r.add_unramped_moment(s);
         }
         s
     }
@@ -598,6 +624,38 @@ mod tests {
             let w = 0.4 + 0.05 * f64::from(k);
             // 1^r = 1 exactly, and both take the same quadrature path.
             assert_eq!(pm.density(w), j1.density(w), "at {w}");
+        }
+    }
+
+    #[test]
+    fn the_band_integral_is_omega_p_times_the_unit_bands() {
+        // The band's Simpson rule on [lo, ω_p] ∪ [ω_p, hi] has its nodes at ω_p times the
+        // unit rule's, and shape(ω_p x, ω_p) = shape(x, 1) up to the rounding of ω/ω_p:
+        // the two sums differ by round-off alone, a few ε per term over 8194 terms of
+        // one sign, < 1e-12 relative. The spectra alternate, so a value kept from the
+        // last call must belong to the spectrum asked for.
+        for spectrum in [
+            Spectrum::PiersonMoskowitz,
+            Spectrum::Jonswap { gamma: 3.3 },
+            Spectrum::PiersonMoskowitz,
+            Spectrum::Jonswap { gamma: 7.0 },
+            Spectrum::Jonswap { gamma: 3.3 },
+        ] {
+            for p in [0.3, 0.85, 1.0, 12.5, 19.9] {
+                let s = SeaState {
+                    peak_omega: p,
+                    ..sea(spectrum)
+                };
+                let (lo, hi) = s.band();
+                let f = |w: f64| spectrum.shape(w, p);
+                let direct = simpson(f, lo, p, QUADRATURE_INTERVALS)
+                    + simpson(f, p, hi, QUADRATURE_INTERVALS);
+                let got = s.variance() / s.normalisation();
+                assert!(
+                    ((got - direct) / direct).abs() < 1e-12,
+                    "{spectrum:?} at ω_p = {p}: {got} vs {direct}"
+                );
+            }
         }
     }
 
