@@ -2,8 +2,8 @@
 //!
 //! A [`Lane`] is `f64` (one sample) or [`F64s<N>`], N samples advanced together. Its
 //! operations are lane-wise IEEE-754 add, sub, mul, div, min, max, abs, compare and
-//! select, with no fused multiply-add, so every lane type gives the same bits for the
-//! same sample. `F64s<N>` is a plain array whose loops LLVM turns into the widest
+//! select, and fused multiply-add only where written ([`Lane::mul_add`], never by
+//! contraction), so every lane type gives the same bits for the same sample. `F64s<N>` is a plain array whose loops LLVM turns into the widest
 //! vectors of the function it is inlined into: the dispatcher in [`crate::kernel::Isa`]
 //! compiles the kernel once per instruction set and picks one at run time.
 
@@ -75,6 +75,11 @@ pub trait Lane:
     fn simd_ge(self, o: Self) -> Self::Mask;
     /// Lane-wise `if m { self } else { other }`.
     fn select(self, m: Self::Mask, other: Self) -> Self;
+    /// Lane-wise `self · a + b` rounded once (IEEE-754 fusedMultiplyAdd): the FMA
+    /// instruction where the instruction set has it ([`crate::Isa::Avx2`] and
+    /// [`crate::Isa::Avx512`] require it), libm's correctly rounded `fma` elsewhere, so
+    /// the same bits on every instruction set.
+    fn mul_add(self, a: Self, b: Self) -> Self;
 
     /// Lane-wise table lookup: lane i reads row `self[i]` of `rows` (`self` holds whole
     /// numbers; a row index beyond the table reads its last row, a negative or NaN one
@@ -161,6 +166,10 @@ impl Lane for f64 {
     #[inline(always)]
     fn select(self, m: bool, other: Self) -> Self {
         if m { self } else { other }
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
     }
     #[inline(always)]
     fn gather<const K: usize>(self, rows: &[[f64; K]]) -> [Self; K] {
@@ -354,6 +363,14 @@ impl<const N: usize> Lane for F64s<N> {
         F64s(r)
     }
     #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        let mut r = self.0;
+        for i in 0..N {
+            r[i] = f64::mul_add(self.0[i], a.0[i], b.0[i]);
+        }
+        F64s(r)
+    }
+    #[inline(always)]
     fn gather<const K: usize>(self, rows: &[[f64; K]]) -> [Self; K] {
         let mut out = [F64s([0.0; N]); K];
         for i in 0..N {
@@ -370,3 +387,80 @@ impl<const N: usize> Lane for F64s<N> {
 pub type F64x4 = F64s<4>;
 /// Eight samples per lane.
 pub type F64x8 = F64s<8>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// a = 1 + 2⁻²⁷ squared is 1 + 2⁻²⁶ + 2⁻⁵⁴. Rounded alone the product loses the
+    /// 2⁻⁵⁴ (a quarter of the unit in the last place at 1), so a·a − (1 + 2⁻²⁶) is 0
+    /// unfused and exactly 2⁻⁵⁴ fused. The other lanes take values of every sign and
+    /// magnitude, compared with `f64::mul_add` (libm's correctly rounded fma).
+    fn operands<const N: usize>() -> (F64s<N>, F64s<N>, F64s<N>) {
+        let a = 1.0 + 2f64.powi(-27);
+        let lane = |i: usize, k: f64| {
+            let x = (i as f64 + k) * 0.618_033_988_749_894_9;
+            (x - x.floor() - 0.5) * 10f64.powi(i as i32 % 7 - 3)
+        };
+        (
+            F64s(std::array::from_fn(
+                |i| if i == 0 { a } else { lane(i, 0.1) },
+            )),
+            F64s(std::array::from_fn(
+                |i| if i == 0 { a } else { lane(i, 0.2) },
+            )),
+            F64s(std::array::from_fn(|i| {
+                if i == 0 {
+                    -(1.0 + 2f64.powi(-26))
+                } else {
+                    lane(i, 0.3)
+                }
+            })),
+        )
+    }
+
+    fn check<const N: usize>(got: F64s<N>, (a, b, c): (F64s<N>, F64s<N>, F64s<N>), what: &str) {
+        assert_eq!(got.0[0], 2f64.powi(-54), "{what}: not fused");
+        assert_eq!(
+            (a * b + c).0[0],
+            0.0,
+            "{what}: the unfused form must differ"
+        );
+        for i in 0..N {
+            assert_eq!(
+                got.0[i].to_bits(),
+                f64::mul_add(a.0[i], b.0[i], c.0[i]).to_bits(),
+                "{what}: lane {i}"
+            );
+        }
+    }
+
+    #[test]
+    fn mul_add_rounds_once_on_every_lane_type() {
+        let (a, b, c) = operands::<1>();
+        assert_eq!(Lane::mul_add(a.0[0], b.0[0], c.0[0]), 2f64.powi(-54));
+        let ops = operands::<8>();
+        check(ops.0.mul_add(ops.1, ops.2), ops, "F64s<8>");
+        let ops = operands::<16>();
+        check(ops.0.mul_add(ops.1, ops.2), ops, "F64s<16>");
+    }
+
+    /// The FMA instruction itself, as the AVX2 and AVX-512 kernels are compiled.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn mul_add_with_fma(ops: (F64s<16>, F64s<16>, F64s<16>)) -> F64s<16> {
+        ops.0.mul_add(ops.1, ops.2)
+    }
+
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn mul_add_gives_the_same_bits_with_the_fma_instruction() {
+        if !crate::Isa::Avx2.is_available() {
+            eprintln!("skipped: this CPU has no AVX2 with FMA");
+            return;
+        }
+        let ops = operands::<16>();
+        // SAFETY: the CPU has AVX2 and FMA (checked just now).
+        check(unsafe { mul_add_with_fma(ops) }, ops, "AVX2 + FMA");
+    }
+}

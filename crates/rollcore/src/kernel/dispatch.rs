@@ -2,9 +2,10 @@
 //! time.
 //!
 //! [`Isa::detect`] picks the widest instruction set the CPU has; every choice gives the
-//! same bits (the kernels use no fused multiply-add, and what they compute lane by lane
-//! depends on that lane's value alone), so results do not depend on the machine. A
-//! portable binary needs no `-C target-cpu`.
+//! same bits (the kernels fuse a multiply and an add only where they say so, with
+//! [`crate::lane::Lane::mul_add`], rounded once on every path, and what they compute lane
+//! by lane depends on that lane's value alone), so results do not depend on the machine.
+//! A portable binary needs no `-C target-cpu`.
 
 use serde::{Deserialize, Serialize};
 
@@ -20,10 +21,10 @@ pub enum Isa {
     Scalar,
     /// The target's baseline vectors (SSE2 on x86-64), 8 samples per lane group.
     Baseline,
-    /// AVX2, 16 samples per lane group (four registers: enough independent work to
-    /// hide the latency of the RK4 stages).
+    /// AVX2 with FMA, 16 samples per lane group (four registers: enough independent
+    /// work to hide the latency of the RK4 stages).
     Avx2,
-    /// AVX-512F, 16 samples per lane group.
+    /// AVX-512F (with FMA, as every AVX-512 CPU has), 16 samples per lane group.
     Avx512,
 }
 
@@ -36,9 +37,15 @@ impl Isa {
         match self {
             Isa::Scalar | Isa::Baseline => true,
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            Isa::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            Isa::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
         }
@@ -85,23 +92,23 @@ pub(crate) fn run(
     match isa {
         Isa::Scalar => kernel.run::<f64>(sim, params),
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: the CPU has AVX-512F (checked just now).
+        // SAFETY: the CPU has AVX-512F and FMA (checked just now).
         Isa::Avx512 if isa.is_available() => unsafe { avx512(kernel, sim, params) },
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: the CPU has AVX2 (checked just now).
+        // SAFETY: the CPU has AVX2 and FMA (checked just now).
         Isa::Avx2 if isa.is_available() => unsafe { avx2(kernel, sim, params) },
         _ => kernel.run::<F64s<8>>(sim, params),
     }
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn avx2(kernel: Kernel, sim: &SimSettings, params: &[SampleParams]) -> Vec<SampleMetrics> {
     kernel.run::<F64s<16>>(sim, params)
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
+#[target_feature(enable = "avx512f,fma")]
 fn avx512(kernel: Kernel, sim: &SimSettings, params: &[SampleParams]) -> Vec<SampleMetrics> {
     kernel.run::<F64s<16>>(sim, params)
 }
@@ -145,7 +152,7 @@ fn paths_on<L: crate::lane::Lane>(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn paths_avx2(
     sim: &SimSettings,
     score: Score,
@@ -156,7 +163,7 @@ fn paths_avx2(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
+#[target_feature(enable = "avx512f,fma")]
 fn paths_avx512(
     sim: &SimSettings,
     score: Score,

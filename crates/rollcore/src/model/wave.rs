@@ -202,11 +202,13 @@ impl<L: Lane> WaveRotor<L> {
         self.cos = L::from_fn(|i| libm::cos(omega.extract(i) * t + phase.extract(i)));
     }
 
-    /// Advances the angle by Ω dt / 2.
+    /// Advances the angle by Ω dt / 2: (sin, cos) times the rotation, each new value one
+    /// product and one fused multiply-add ([`Lane::mul_add`], rounded once on every
+    /// instruction set), 4 vector operations where separate products take 6.
     #[inline(always)]
     pub fn advance_half_step(&mut self) {
-        let s = self.sin * self.rot_cos + self.cos * self.rot_sin;
-        let c = self.cos * self.rot_cos - self.sin * self.rot_sin;
+        let s = self.sin.mul_add(self.rot_cos, self.cos * self.rot_sin);
+        let c = self.cos.mul_add(self.rot_cos, -(self.sin * self.rot_sin));
         self.sin = s;
         self.cos = c;
     }
@@ -221,6 +223,13 @@ impl<L: Lane> WaveRotor<L> {
     #[inline(always)]
     pub fn unramped_moment(&self) -> L {
         self.amplitude * self.sin
+    }
+
+    /// `sum` + F · sin(Ω t + φ0), fused ([`Lane::mul_add`]): one term of a sea's sum of
+    /// components.
+    #[inline(always)]
+    pub fn add_unramped_moment(&self, sum: L) -> L {
+        self.amplitude.mul_add(self.sin, sum)
     }
 }
 
