@@ -613,6 +613,22 @@ fn a_killed_rare_sweep_resumes_computing_only_the_cells_not_saved() {
             "--resume",
         ],
     ));
+    // One with another shard, or another study (without --trajectories: the outputs are
+    // part of the resolved study), is refused, saying which differs.
+    for (extra, differs) in [
+        (&["--trajectories", "--shard", "0/2"][..], "of shard 0/1"),
+        (&[][..], "of a different study (config hash"),
+    ] {
+        let mut args = vec!["sweep", "study.toml", "--quiet", "-o", "killed", "--resume"];
+        args.extend(extra);
+        let o = rollcli(d, &args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(
+            err.contains("holds a finished sweep, but not this one") && err.contains(differs),
+            "{extra:?}: {err}"
+        );
+    }
 }
 
 /// SIGINT to a `[rare]` sweep once its first cell is saved: exit 130, the checkpoint

@@ -325,6 +325,50 @@ pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// `--resume` of a finished sweep in `dir`: a success when its run.json is of the study
+/// `hash`, shard `shard` (index, count) and files `outputs` (run.json aside), and its
+/// files are those run.json describes. Otherwise an input error saying which of the
+/// three differs, or which file, and that `--force` replaces it.
+pub fn check_finished_run(
+    dir: &Path,
+    hash: &str,
+    shard: (u64, u64),
+    outputs: &[&str],
+) -> Result<(), Failure> {
+    let path = dir.join("run.json");
+    let info: rollcore::RunInfo = std::fs::read(&path)
+        .map_err(anyhow::Error::from)
+        .and_then(|b| serde_json::from_slice(&b).map_err(anyhow::Error::from))
+        .map_err(|e| {
+            Failure::input(format!(
+                "{}: not a run.json ({e}); pass --force to compute the sweep again",
+                path.display()
+            ))
+        })?;
+    let theirs = info.shard.map(|s| (s.index, s.count));
+    let differs = if info.config_hash != hash {
+        format!(
+            "of a different study (config hash {} there, {hash} here)",
+            info.config_hash
+        )
+    } else if theirs != Some(shard) {
+        let (k, n) = theirs.unwrap_or((0, 1));
+        format!("of shard {k}/{n}")
+    } else if info.outputs != outputs {
+        format!("with the files {}", info.outputs.join(", "))
+    } else {
+        String::new()
+    };
+    if !differs.is_empty() {
+        return Err(Failure::input(format!(
+            "{} holds a finished sweep, but not this one: it is {differs}; pass --force to replace it or -o to choose another directory",
+            dir.display()
+        )));
+    }
+    verify_run(dir, &info, false)
+        .map_err(|why| Failure::input(format!("{why}; pass --force to compute the sweep again")))
+}
+
 /// Checks the files that `run.json` lists against the directory: each present (unless
 /// `allow_missing`) with its size and hash, and no other file of a run beside them. The
 /// error says which file does not belong.

@@ -191,10 +191,29 @@ pub fn run(a: &MergeArgs) -> Result<(), Failure> {
         write_worst(&study, &path, &totals.worst, &pool, None)?;
         files.push(file_record(&path)?);
     }
+    write_merged_run(a, &study, &infos, &ordered, files, |info| {
+        info.capsized = totals.capsized;
+        info.diverged = totals.diverged;
+    })
+}
+
+/// Writes the merge's run.json, last: the identity of a whole run (shard 0/1, every
+/// cell), `files`, the parts' wall time summed, no work of this process, and the rest
+/// from shard 0; `counts` sets the study's counts from the merged tables or the parts.
+fn write_merged_run(
+    a: &MergeArgs,
+    study: &Study,
+    parts: &[Part],
+    ordered: &[&Part],
+    files: Vec<FileRecord>,
+    counts: impl FnOnce(&mut RunInfo),
+) -> Result<(), Failure> {
+    let first = ordered[0];
+    let n = ordered.len();
     let mut info = RunInfo::new(
         "rollcli",
         env!("CARGO_PKG_VERSION"),
-        &study,
+        study,
         0,
         study.n_cells(),
     );
@@ -205,22 +224,21 @@ pub fn run(a: &MergeArgs) -> Result<(), Failure> {
         first_cell: 0,
         end_cell: study.n_cells(),
     });
-    info.capsized = totals.capsized;
-    info.diverged = totals.diverged;
-    let wall: f64 = infos.iter().map(|p| p.info.wall_seconds).sum();
-    info.timed(wall, study.sample_steps());
+    counts(&mut info);
+    let wall: f64 = parts.iter().map(|p| p.info.wall_seconds).sum();
+    info.timed(wall, info.sample_steps);
     info.threads = first.info.threads;
     info.isa = first.info.isa.clone();
     info.outputs = first.info.outputs.clone();
     info.cells_computed = 0;
     info.samples_computed = 0;
     info.files = files;
-    write_run(&out.join("run.json"), &info)?;
+    write_run(&a.output.join("run.json"), &info)?;
     if !a.quiet {
         eprintln!(
             "merged {n} parts ({} cells) into {}",
             study.n_cells(),
-            out.display()
+            a.output.display()
         );
     }
     Ok(())
@@ -271,40 +289,10 @@ fn merge_rare(
         }
         files.push(file_record(&path)?);
     }
-    let n = first.shard.count;
-    let mut info = RunInfo::new(
-        "rollcli",
-        env!("CARGO_PKG_VERSION"),
-        study,
-        0,
-        study.n_cells(),
-    );
-    info.config_path = Some(format!("merged from {n} parts"));
-    info.shard = Some(ShardInfo {
-        index: 0,
-        count: 1,
-        first_cell: 0,
-        end_cell: study.n_cells(),
-    });
-    info.capsized = infos.iter().map(|p| p.info.capsized).sum();
-    info.sample_steps = infos.iter().map(|p| p.info.sample_steps).sum();
-    let wall: f64 = infos.iter().map(|p| p.info.wall_seconds).sum();
-    info.timed(wall, info.sample_steps);
-    info.threads = first.info.threads;
-    info.isa = first.info.isa.clone();
-    info.outputs = first.info.outputs.clone();
-    info.cells_computed = 0;
-    info.samples_computed = 0;
-    info.files = files;
-    write_run(&out.join("run.json"), &info)?;
-    if !a.quiet {
-        eprintln!(
-            "merged {n} parts ({} cells) into {}",
-            study.n_cells(),
-            out.display()
-        );
-    }
-    Ok(())
+    write_merged_run(a, study, infos, ordered, files, |info| {
+        info.capsized = infos.iter().map(|p| p.info.capsized).sum();
+        info.sample_steps = infos.iter().map(|p| p.info.sample_steps).sum();
+    })
 }
 
 /// Whether two paths name the same existing directory.

@@ -115,7 +115,7 @@ pub fn run(
         if a.resume && dir.owns("run.json").is_some() && dir.join("run.json").exists() {
             let mut outputs = files.clone();
             outputs.retain(|f| *f != "run.json");
-            already_complete(&out, &want, &outputs)?;
+            outdir::check_finished_run(&out, &want.config_hash, want.shard, &outputs)?;
             if !a.quiet {
                 eprintln!(
                     "{} already holds this sweep, complete ({} cells); nothing to do",
@@ -348,31 +348,6 @@ fn read_checkpoint(
         cells.push(cell);
     }
     Ok(cells)
-}
-
-/// `--resume` of a finished `[rare]` sweep: a success when its run.json is this sweep's
-/// (`want`, the files `outputs`) and its files are those run.json describes.
-fn already_complete(out: &Path, want: &RareState, outputs: &[&str]) -> Result<(), Failure> {
-    let path = out.join("run.json");
-    let info: RunInfo = std::fs::read(&path)
-        .map_err(anyhow::Error::from)
-        .and_then(|b| serde_json::from_slice(&b).map_err(anyhow::Error::from))
-        .map_err(|e| {
-            Failure::input(format!(
-                "{}: not a run.json ({e}); pass --force to compute the sweep again",
-                path.display()
-            ))
-        })?;
-    let shard = info.shard.map(|s| (s.index, s.count));
-    if info.config_hash != want.config_hash || shard != Some(want.shard) || info.outputs != outputs
-    {
-        return Err(Failure::input(format!(
-            "{} holds a finished sweep, but not this one (another study, shard or set of files); pass --force to replace it or -o to choose another directory",
-            out.display()
-        )));
-    }
-    outdir::verify_run(out, &info, false)
-        .map_err(|why| Failure::input(format!("{why}; pass --force to compute the sweep again")))
 }
 
 /// Writes table `t` to `path` as CSV (shortest round-trip numbers, an empty field for

@@ -19,7 +19,7 @@ use crate::checkpoint::{self, Damaged, Spill, State, Table};
 use crate::cli::SweepArgs;
 use crate::config;
 use crate::failure::Failure;
-use crate::outdir::{self, Kind, OutDir, hash_file, some_names, verify_run};
+use crate::outdir::{self, Kind, OutDir, hash_file, some_names};
 use crate::output::csv::{format_rows, read_totals, samples_header, summary_header};
 use crate::output::json::write_run;
 use crate::output::mcap::write_worst;
@@ -346,40 +346,9 @@ fn check_resumable(plan: &Plan, p: State) -> Result<(State, Option<OpenCell>), F
 /// those run.json describes.
 fn already_complete(plan: &Plan, hash: &str) -> Result<(), Failure> {
     let out = &plan.out;
-    let path = out.join("run.json");
-    let info: RunInfo = std::fs::read(&path)
-        .map_err(anyhow::Error::from)
-        .and_then(|b| serde_json::from_slice(&b).map_err(anyhow::Error::from))
-        .map_err(|e| {
-            Failure::input(format!(
-                "{}: not a run.json ({e}); pass --force to compute the sweep again",
-                path.display()
-            ))
-        })?;
-    let shard = info.shard.map(|s| (s.index, s.count));
     let mut wanted: Vec<&str> = run_files(plan);
     wanted.retain(|f| *f != "run.json");
-    let differs = if info.config_hash != hash {
-        format!(
-            "of a different study (config hash {} there, {hash} here)",
-            info.config_hash
-        )
-    } else if shard != Some(plan.shard) {
-        let (k, n) = shard.unwrap_or((0, 1));
-        format!("of shard {k}/{n}")
-    } else if info.outputs != wanted {
-        format!("with the files {}", info.outputs.join(", "))
-    } else {
-        String::new()
-    };
-    if !differs.is_empty() {
-        return Err(Failure::input(format!(
-            "{} holds a finished sweep, but not this one: it is {differs}; pass --force to replace it or -o to choose another directory",
-            out.display()
-        )));
-    }
-    verify_run(out, &info, false)
-        .map_err(|why| Failure::input(format!("{why}; pass --force to compute the sweep again")))?;
+    outdir::check_finished_run(out, hash, plan.shard, &wanted)?;
     if !plan.args.quiet {
         eprintln!(
             "{} already holds this sweep, complete ({} cells); nothing to do",
