@@ -3,9 +3,10 @@
 //! A [`Lane`] is `f64` (one sample) or [`F64s<N>`], N samples advanced together. Its
 //! operations are lane-wise IEEE-754 add, sub, mul, div, min, max, abs, compare and
 //! select, and fused multiply-add only where written ([`Lane::mul_add`], never by
-//! contraction), so every lane type gives the same bits for the same sample. `F64s<N>` is a plain array whose loops LLVM turns into the widest
-//! vectors of the function it is inlined into: the dispatcher in [`crate::kernel::Isa`]
-//! compiles the kernel once per instruction set and picks one at run time.
+//! contraction), so every lane type gives the same bits for the same sample. `F64s<N>`
+//! is a plain array whose loops LLVM turns into the widest vectors of the function it is
+//! inlined into: the dispatcher in [`crate::kernel::Isa`] compiles the kernel once per
+//! instruction set and picks one at run time.
 
 // Indexed loops over the lanes are the form LLVM vectorizes most reliably.
 #![allow(clippy::needless_range_loop)]
